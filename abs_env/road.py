@@ -1,0 +1,139 @@
+"""Road surfaces and friction maps.
+
+A surface is a name from :data:`SURFACES` (peak friction coefficient after Burckhardt's
+table) or a number, the peak friction coefficient of a custom surface, which then takes
+the curve shape of the named surface with the nearest peak. A :class:`FrictionMap` says
+which surface lies under each wheel as a function of world position (x, y) and time:
+a base surface plus rules applied in order (a later rule wins where rules overlap).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence, Union
+
+import numpy as np
+from numba import njit
+
+from abs_env.tires.surfaces import SURFACE_NAMES, burckhardt_peak
+from abs_env.vehicle import layout as L
+
+SURFACES: dict[str, float] = {
+    name: float(burckhardt_peak(i)[1]) for i, name in enumerate(SURFACE_NAMES)
+}
+"""Peak friction coefficient of each named surface (Burckhardt curve maximum)."""
+
+Surface = Union[str, float]
+
+
+def resolve_surface(surface: Surface, what: str = "surface") -> tuple[int, float]:
+    """(shape index, peak mu) of a surface name or a custom peak friction coefficient."""
+    if isinstance(surface, str):
+        if surface not in SURFACES:
+            raise ValueError(f"unknown {what} {surface!r}; valid surfaces: {', '.join(SURFACES)}")
+        return SURFACE_NAMES.index(surface), SURFACES[surface]
+    mu = float(surface)
+    if not np.isfinite(mu) or not 0.01 <= mu <= 2.0:
+        raise ValueError(f"{what} friction coefficient must be in [0.01, 2.0], got {surface!r}")
+    peaks = np.array(list(SURFACES.values()))
+    return int(np.argmin(np.abs(peaks - mu))), mu
+
+
+@dataclass(frozen=True)
+class FrictionMap:
+    """Base surface plus ordered rules ``(kind, (a, b, c, d), surface)``.
+
+    kinds: ``x_ge`` (world x >= a), ``y_lt`` (world y < a), ``t_ge`` (time >= a),
+    ``rect`` (a <= x < b and c <= y < d).
+    """
+
+    base: Surface
+    rules: tuple[tuple[str, tuple[float, float, float, float], Surface], ...] = ()
+
+    _KINDS = {"x_ge": L.RULE_X_GE, "y_lt": L.RULE_Y_LT, "t_ge": L.RULE_T_GE, "rect": L.RULE_RECT}
+
+    def __post_init__(self) -> None:
+        resolve_surface(self.base, "base surface")
+        for kind, args, surface in self.rules:
+            if kind not in self._KINDS:
+                raise ValueError(f"unknown friction-map rule {kind!r}; valid: {', '.join(self._KINDS)}")
+            if len(args) != 4 or not all(np.isfinite(args)):
+                raise ValueError(f"friction-map rule {kind!r} needs 4 finite numbers, got {args!r}")
+            resolve_surface(surface, f"surface of rule {kind!r}")
+
+    @classmethod
+    def uniform(cls, surface: Surface) -> "FrictionMap":
+        return cls(surface)
+
+    @classmethod
+    def mu_jump(cls, before: Surface, after: Surface, at_x: float) -> "FrictionMap":
+        """``before`` for world x < at_x, ``after`` from at_x on (m)."""
+        return cls(before, (("x_ge", (at_x, 0.0, 0.0, 0.0), after),))
+
+    @classmethod
+    def split(cls, left: Surface, right: Surface, at_y: float = 0.0) -> "FrictionMap":
+        """``left`` where world y >= at_y, ``right`` where y < at_y (m)."""
+        return cls(left, (("y_lt", (at_y, 0.0, 0.0, 0.0), right),))
+
+    @classmethod
+    def time_change(cls, before: Surface, after: Surface, at_t: float) -> "FrictionMap":
+        """``before`` until time at_t, ``after`` from at_t on (s)."""
+        return cls(before, (("t_ge", (at_t, 0.0, 0.0, 0.0), after),))
+
+    @classmethod
+    def patches(cls, base: Surface, patches: Sequence[tuple[float, float, float, float, Surface]]) -> "FrictionMap":
+        """``base`` with rectangles ``(x0, x1, y0, y1, surface)`` laid over it (m)."""
+        return cls(base, tuple(("rect", (x0, x1, y0, y1), s) for x0, x1, y0, y1, s in patches))
+
+    def to_array(self) -> np.ndarray:
+        """Rows of :data:`layout.RULE_WIDTH` floats read by :func:`surface_under`."""
+        rows = [[L.RULE_BASE, 0, 0, 0, 0, *resolve_surface(self.base)]]
+        rows += [[self._KINDS[k], *args, *resolve_surface(s)] for k, args, s in self.rules]
+        return np.array(rows, dtype=np.float64)
+
+    def surface_at(self, x: float, y: float, t: float = 0.0) -> tuple[int, float]:
+        """(shape index, peak mu) under world point (x, y) at time t."""
+        arr = self.to_array()
+        return surface_under(arr, len(arr), t, x, y)
+
+
+def as_friction_map(road: Union[Surface, FrictionMap]) -> FrictionMap:
+    """Accept a surface name, a custom peak mu or a FrictionMap."""
+    if isinstance(road, FrictionMap):
+        return road
+    if isinstance(road, (str, int, float)) and not isinstance(road, bool):
+        return FrictionMap.uniform(road)
+    raise ValueError(f"road must be a surface name ({', '.join(SURFACES)}), a peak mu or a FrictionMap, got {road!r}")
+
+
+def pack_roads(roads: Sequence[FrictionMap]) -> tuple[np.ndarray, np.ndarray]:
+    """Stack N maps into a (N, K, RULE_WIDTH) array and a (N,) rule count."""
+    arrays = [r.to_array() for r in roads]
+    k = max(len(a) for a in arrays)
+    out = np.zeros((len(arrays), k, L.RULE_WIDTH))
+    for i, a in enumerate(arrays):
+        out[i, : len(a)] = a
+    return out, np.array([len(a) for a in arrays], dtype=np.int64)
+
+
+@njit(cache=True)
+def surface_under(rules: np.ndarray, count: int, t: float, x: float, y: float) -> tuple[int, float]:
+    """Surface (shape index, peak mu) at world point (x, y) and time t; last matching rule wins."""
+    surf = int(rules[0, 5])
+    mu = rules[0, 6]
+    for k in range(1, count):
+        kind = int(rules[k, 0])
+        a = rules[k, 1]
+        hit = False
+        if kind == L.RULE_X_GE:
+            hit = x >= a
+        elif kind == L.RULE_Y_LT:
+            hit = y < a
+        elif kind == L.RULE_T_GE:
+            hit = t >= a
+        elif kind == L.RULE_RECT:
+            hit = a <= x < rules[k, 2] and rules[k, 3] <= y < rules[k, 4]
+        if hit:
+            surf = int(rules[k, 5])
+            mu = rules[k, 6]
+    return surf, mu

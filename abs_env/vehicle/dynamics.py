@@ -1,0 +1,196 @@
+"""Right-hand side of the 16-DOF truth plant (compiled).
+
+Degrees of freedom: sprung mass 6 (x, y, heave z, roll, pitch, yaw), unsprung vertical 4,
+wheel spin 4, front-wheel steer 2 (first-order actuators). Non-mechanical states: tire
+transient slips (relaxation lengths) and brake torque capacities. Energy sinks are
+integrated alongside so that the energy budget can be closed.
+
+Modelling choices (README, "Plant"):
+- horizontal motion (x, y, yaw) of the whole vehicle mass in the heading frame; roll,
+  pitch and heave of the sprung mass about its own CG, small angles;
+- longitudinal tire forces reach the body at ground level (no anti-dive geometry),
+  lateral forces at the roll-centre height; the part of the lateral load transfer below
+  the roll centre goes straight to the tires (geometric load transfer);
+- suspension springs, dampers and anti-roll bars between body corners and unsprung
+  masses; radial tire spring-damper with lift-off (Fz = 0);
+- tire forces from the chosen steady-state model evaluated at transient slips
+  (relaxation lengths), plus low-speed slip damping that fades out above a threshold speed;
+- rolling-resistance torque, aerodynamic drag at the CG, stiction-correct brakes.
+"""
+
+import math
+
+from numba import njit
+
+from abs_env.brakes import actuator_rate, applied_torque
+from abs_env.steering import steer_rate
+from abs_env.tires.kernels import tire_force
+from abs_env.vehicle import layout as L
+
+
+@njit(cache=True)
+def rhs(s, ds, wk, brake_cmd, steer_cmd, drive, mu, surf, p, model, tp):
+    """Write d(state)/dt into ds and per-corner quantities into wk.
+
+    s, ds: (NS,) state and its derivative; wk: (NK,) work row (layout K_*);
+    brake_cmd, drive: (4,) N m; steer_cmd: (2,) rad (left, right front);
+    mu: (4,) peak friction under each wheel; surf: (4,) surface shape indices;
+    p: parameter array (VehicleParams.to_array); model, tp: tire model id and parameters.
+    """
+    g = p[L.P_G]
+    u = s[L.U]
+    v = s[L.V]
+    r = s[L.R]
+    rw = p[L.P_RW]
+    iw = p[L.P_IW]
+
+    # --- suspension: corner lengths, rates and forces (positive pushes the body up) ---
+    for i in range(4):
+        xr = p[L.P_CX + i] - p[L.P_XS]
+        yi = p[L.P_CY + i]
+        wk[L.K_LEN + i] = s[L.Z] - xr * s[L.PITCH] + yi * s[L.ROLL] - s[L.ZU + i]
+        wk[L.K_LDOT + i] = s[L.W] - xr * s[L.Q] + yi * s[L.P] - s[L.ZUD + i]
+    damper_power = 0.0
+    for i in range(4):
+        ldot = wk[L.K_LDOT + i]
+        wk[L.K_FSUS + i] = p[L.P_KS + i] * (p[L.P_L0 + i] - wk[L.K_LEN + i]) - p[L.P_CS + i] * ldot
+        damper_power += p[L.P_CS + i] * ldot * ldot
+    for axle in range(2):
+        i = 2 * axle
+        width = 2.0 * p[L.P_CY + i]
+        f_arb = p[L.P_KARB_F + axle] * (wk[L.K_LEN + i] - wk[L.K_LEN + i + 1]) / (width * width)
+        wk[L.K_FSUS + i] -= f_arb
+        wk[L.K_FSUS + i + 1] += f_arb
+
+    # --- tires: vertical load, slips, forces; wheels and brakes ---
+    sum_fx = 0.0
+    sum_fy = 0.0
+    yaw_moment = 0.0
+    tire_vert_power = 0.0
+    slip_power = 0.0
+    roll_power = 0.0
+    brake_power = 0.0
+    drive_power = 0.0
+    v_low = p[L.P_VLS]
+    for i in range(4):
+        xi = p[L.P_CX + i]
+        yi = p[L.P_CY + i]
+        zud = s[L.ZUD + i]
+        deflection = p[L.P_R0] - s[L.ZU + i]
+        fz_elastic = p[L.P_KT] * deflection if deflection > 0.0 else 0.0
+        fz = fz_elastic - p[L.P_CT] * zud if deflection > 0.0 else 0.0
+        if fz < 0.0:
+            fz = 0.0
+        tire_vert_power += (fz_elastic - fz) * zud
+
+        delta = s[L.DELTA + i] if i < 2 else 0.0
+        cd = math.cos(delta)
+        sd = math.sin(delta)
+        vx = u - r * yi
+        vy = v + r * xi
+        vwx = vx * cd + vy * sd
+        vwy = -vx * sd + vy * cd
+        omega = s[L.OMEGA + i]
+        slip_speed = rw * omega - vwx
+        speed = abs(vwx)
+
+        kappa = s[L.KAPPA + i]
+        tan_alpha = s[L.TALPHA + i]
+        fx = 0.0
+        fy = 0.0
+        if fz > 0.0:
+            if speed < v_low:  # low-speed damping: slip velocity adds slip, fading out at v_low
+                fade = 0.5 * (1.0 + math.cos(math.pi * speed / v_low)) * p[L.P_CLS]
+                fx, fy = tire_force(model, tp, kappa + fade * slip_speed, tan_alpha - fade * vwy, fz, mu[i], surf[i])
+            else:
+                fx, fy = tire_force(model, tp, kappa, tan_alpha, fz, mu[i], surf[i])
+        ds[L.KAPPA + i] = (slip_speed - speed * kappa) / p[L.P_SIGX]
+        ds[L.TALPHA + i] = (-vwy - speed * tan_alpha) / p[L.P_SIGY]
+
+        fxb = fx * cd - fy * sd
+        fyb = fx * sd + fy * cd
+        sum_fx += fxb
+        sum_fy += fyb
+        yaw_moment += xi * fyb - yi * fxb
+
+        rolling = -p[L.P_FR] * fz * rw * math.tanh(omega / p[L.P_WRR])
+        net = drive[i] - rw * fx + rolling
+        t_app = applied_torque(net, omega, s[L.TB + i], iw, p[L.P_TAUS])
+        ds[L.OMEGA + i] = (net - t_app) / iw
+        ds[L.TB + i] = actuator_rate(s[L.TB + i], brake_cmd[i], p[L.P_TBMAX + i], p[L.P_TAUB], p[L.P_RATEB])
+
+        slip_power -= fx * (vwx - rw * omega) + fy * vwy
+        roll_power -= rolling * omega
+        brake_power += t_app * omega
+        drive_power += drive[i] * omega
+
+        wk[L.K_FX + i] = fx
+        wk[L.K_FY + i] = fy
+        wk[L.K_FZ + i] = fz
+        wk[L.K_VWX + i] = vwx
+        wk[L.K_VWY + i] = vwy
+        wk[L.K_TAPP + i] = t_app
+        wk[L.K_FXB + i] = fxb
+        wk[L.K_FYB + i] = fyb
+
+    # --- horizontal motion of the whole vehicle (heading frame) ---
+    m = p[L.P_M]
+    f_aero = p[L.P_AERO] * u * abs(u)
+    ax = (sum_fx - f_aero) / m
+    ay = sum_fy / m
+    cpsi = math.cos(s[L.YAW])
+    spsi = math.sin(s[L.YAW])
+    ds[L.X] = u * cpsi - v * spsi
+    ds[L.Y] = u * spsi + v * cpsi
+    ds[L.YAW] = r
+    ds[L.U] = v * r + ax
+    ds[L.V] = -u * r + ay
+    ds[L.R] = yaw_moment / p[L.P_IZ]
+
+    # --- unsprung vertical, with geometric (roll-centre) load transfer on the tires ---
+    hs = p[L.P_HS]
+    roll_moment = 0.0
+    for axle in range(2):
+        i = 2 * axle
+        hrc = p[L.P_HRC_F + axle]
+        m_axle = p[L.P_MU + i] + p[L.P_MU + i + 1]
+        fy_axle = wk[L.K_FYB + i] + wk[L.K_FYB + i + 1]
+        transfer = (fy_axle * hrc + m_axle * ay * (rw - hrc)) / (2.0 * p[L.P_CY + i])
+        for j in range(2):
+            k = i + j
+            jack = transfer if j == 1 else -transfer
+            ds[L.ZU + k] = s[L.ZUD + k]
+            ds[L.ZUD + k] = (wk[L.K_FZ + k] - wk[L.K_FSUS + k] - jack) / p[L.P_MU + k] - g
+        roll_moment += (hs - hrc) * (fy_axle - m_axle * ay)
+
+    # --- sprung mass: heave, roll, pitch about its CG ---
+    f_body = 0.0
+    pitch_moment = 0.0
+    for i in range(4):
+        fs = wk[L.K_FSUS + i]
+        f_body += fs
+        roll_moment += p[L.P_CY + i] * fs
+        pitch_moment -= (p[L.P_CX + i] - p[L.P_XS]) * fs
+        mu_i = p[L.P_MU + i]
+        pitch_moment -= hs * (wk[L.K_FXB + i] - mu_i * ax) + mu_i * ax * rw
+    ds[L.Z] = s[L.W]
+    ds[L.W] = f_body / p[L.P_MS] - g
+    ds[L.ROLL] = s[L.P]
+    ds[L.PITCH] = s[L.Q]
+    ds[L.P] = roll_moment / p[L.P_IX]
+    ds[L.Q] = pitch_moment / p[L.P_IY]
+
+    # --- steering actuators ---
+    ds[L.DELTA] = steer_rate(s[L.DELTA], steer_cmd[0], p[L.P_TAUD])
+    ds[L.DELTA + 1] = steer_rate(s[L.DELTA + 1], steer_cmd[1], p[L.P_TAUD])
+
+    # --- energy sinks and odometer ---
+    ds[L.E_DAMPER] = damper_power
+    ds[L.E_TIRE_VERT] = tire_vert_power
+    ds[L.E_TIRE_SLIP] = slip_power
+    ds[L.E_AERO] = f_aero * u
+    ds[L.E_ROLL] = roll_power
+    ds[L.E_BRAKE] = brake_power
+    ds[L.E_DRIVE] = drive_power
+    ds[L.ODO] = math.sqrt(u * u + v * v)
+

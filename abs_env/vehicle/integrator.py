@@ -1,0 +1,93 @@
+"""Fixed-step RK4 over a batch of vehicles (compiled).
+
+Inputs are held constant over a control step; the road friction under each wheel is
+looked up at the start of every substep. After each substep a vehicle whose speed, yaw
+rate and wheel speeds are all below the standstill speed, and whose brakes can hold
+any drive torque, is set exactly to rest; rest is an exact equilibrium of the horizontal
+dynamics, so it stays there without creep or chatter until a drive torque exceeds the brakes.
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from abs_env.road import surface_under
+from abs_env.steering import wheel_angle_commands
+from abs_env.vehicle import layout as L
+from abs_env.vehicle.dynamics import rhs
+
+@njit(cache=True)
+def _road_under(s, t, rules, count, p, mu, surf):
+    c = math.cos(s[L.YAW])
+    sn = math.sin(s[L.YAW])
+    for i in range(4):
+        x = s[L.X] + p[L.P_CX + i] * c - p[L.P_CY + i] * sn
+        y = s[L.Y] + p[L.P_CX + i] * sn + p[L.P_CY + i] * c
+        surf[i], mu[i] = surface_under(rules, count, t, x, y)
+
+
+@njit(cache=True)
+def _hold_at_rest(s, drive, p):
+    """Set the horizontal motion exactly to rest if the vehicle has (almost) stopped."""
+    v_stop = p[L.P_VSTOP]
+    if abs(s[L.U]) >= v_stop or abs(s[L.V]) >= v_stop or abs(s[L.R]) * p[L.P_WB] >= v_stop:
+        return
+    for i in range(4):
+        if abs(s[L.OMEGA + i]) * p[L.P_RW] >= v_stop or abs(drive[i]) > s[L.TB + i]:
+            return
+    s[L.U] = 0.0
+    s[L.V] = 0.0
+    s[L.R] = 0.0
+    for i in range(4):
+        s[L.OMEGA + i] = 0.0
+        s[L.KAPPA + i] = 0.0
+        s[L.TALPHA + i] = 0.0
+
+
+@njit(cache=True)
+def _advance_one(s, t, brake_cmd, steer, drive, rules, count, p, model, tp, dt, substeps, k, wk, mu, surf, steer_cmd):
+    steer_cmd[0], steer_cmd[1] = wheel_angle_commands(steer, p[L.P_ACK], p[L.P_WB], p[L.P_CY])
+    k1, k2, k3, k4, tmp = k[0], k[1], k[2], k[3], k[4]
+    for _ in range(substeps):
+        _road_under(s, t, rules, count, p, mu, surf)
+        rhs(s, k1, wk, brake_cmd, steer_cmd, drive, mu, surf, p, model, tp)
+        for j in range(L.NS):
+            tmp[j] = s[j] + 0.5 * dt * k1[j]
+        rhs(tmp, k2, wk, brake_cmd, steer_cmd, drive, mu, surf, p, model, tp)
+        for j in range(L.NS):
+            tmp[j] = s[j] + 0.5 * dt * k2[j]
+        rhs(tmp, k3, wk, brake_cmd, steer_cmd, drive, mu, surf, p, model, tp)
+        for j in range(L.NS):
+            tmp[j] = s[j] + dt * k3[j]
+        rhs(tmp, k4, wk, brake_cmd, steer_cmd, drive, mu, surf, p, model, tp)
+        for j in range(L.NS):
+            s[j] += dt / 6.0 * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
+        _hold_at_rest(s, drive, p)
+        t += dt
+    return t
+
+
+@njit(cache=True, parallel=True)
+def advance_batch(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, dt, substeps, K, WK, MU, SURF, SC):
+    """Advance every vehicle by `substeps` RK4 steps of dt seconds (threads over vehicles)."""
+    for n in prange(S.shape[0]):
+        T[n] = _advance_one(S[n], T[n], brake_cmd[n], steer[n], drive[n], rules[n], counts[n], p, model, tp,
+                            dt, substeps, K[:, n], WK[n], MU[n], SURF[n], SC[n])
+
+
+@njit(cache=True)
+def advance_serial(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, dt, substeps, K, WK, MU, SURF, SC):
+    """Same as :func:`advance_batch` on one thread (lower overhead for small batches)."""
+    for n in range(S.shape[0]):
+        T[n] = _advance_one(S[n], T[n], brake_cmd[n], steer[n], drive[n], rules[n], counts[n], p, model, tp,
+                            dt, substeps, K[:, n], WK[n], MU[n], SURF[n], SC[n])
+
+
+@njit(cache=True)
+def evaluate(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, DS, WK, MU, SURF, SC):
+    """Derivatives and per-corner quantities (work rows) at the current state of every vehicle."""
+    for n in range(S.shape[0]):
+        SC[n, 0], SC[n, 1] = wheel_angle_commands(steer[n], p[L.P_ACK], p[L.P_WB], p[L.P_CY])
+        _road_under(S[n], T[n], rules[n], counts[n], p, MU[n], SURF[n])
+        rhs(S[n], DS[n], WK[n], brake_cmd[n], SC[n], drive[n], MU[n], SURF[n], p, model, tp)

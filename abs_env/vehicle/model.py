@@ -1,0 +1,227 @@
+"""The batched 16-DOF truth plant: :class:`Vehicle`."""
+
+from __future__ import annotations
+
+from typing import Sequence, Union
+
+import numpy as np
+
+from abs_env.road import FrictionMap, Surface, as_friction_map, pack_roads
+from abs_env.steering import wheel_angle_commands
+from abs_env.tires import get_tire
+from abs_env.vehicle import layout as L
+from abs_env.vehicle.integrator import advance_batch, advance_serial, evaluate
+from abs_env.vehicle.outputs import public_truth
+from abs_env.vehicle.params import GRAVITY, VehicleParams
+
+Road = Union[Surface, FrictionMap]
+
+PARALLEL_MIN_BATCH = 64
+"""Batches at least this large are advanced on all threads; smaller ones on one."""
+
+
+def _batch(value, n: int, shape: tuple[int, ...], name: str) -> np.ndarray:
+    """Broadcast a scalar / per-vehicle input to (n, *shape) float64, rejecting NaN, inf and bad shapes."""
+    arr = np.asarray(value, dtype=np.float64)
+    try:
+        arr = np.broadcast_to(arr, (n, *shape)) if arr.shape != (n, *shape) else arr
+    except ValueError:
+        raise ValueError(f"{name} must have shape {(n, *shape)} (or broadcast to it), got {arr.shape}") from None
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} contains NaN or inf")
+    return arr
+
+
+class Vehicle:
+    """N independent 16-DOF vehicles advanced together with fixed-step RK4.
+
+    >>> car = Vehicle(VehicleParams.paper_sedan(), tire="sti", num_vehicles=2)
+    >>> car.reset(speed=27.8, road="dry_asphalt")
+    >>> car.step(np.full((2, 4), 500.0), np.zeros(2), substeps=10)   # 10 ms
+    >>> car.truth["vx"].shape
+    (2,)
+
+    Brake commands are N m per wheel (fl, fr, rl, rr), >= 0; the actuator saturates them at
+    ``brake_max_front/rear`` (a physical limit, documented). Steering is the mean front
+    road-wheel angle in rad (> 0 left), |steer| <= ``steer_max``. The optional drive torque
+    (N m per wheel, either sign) is for validation runs such as constant-speed cornering.
+    """
+
+    def __init__(
+        self,
+        params: VehicleParams | None = None,
+        tire: str = "sti",
+        num_vehicles: int = 1,
+        physics_dt: float = 1e-3,
+    ) -> None:
+        self.params = params if params is not None else VehicleParams.paper_sedan()
+        if not isinstance(self.params, VehicleParams):
+            raise ValueError(f"params must be a VehicleParams, got {type(self.params).__name__}")
+        self.tire = get_tire(tire)
+        if not isinstance(num_vehicles, (int, np.integer)) or num_vehicles < 1:
+            raise ValueError(f"num_vehicles must be an integer >= 1, got {num_vehicles!r}")
+        if not (isinstance(physics_dt, (int, float)) and 1e-4 <= physics_dt <= 5e-3):
+            raise ValueError(f"physics_dt must be in [1e-4, 5e-3] s, got {physics_dt!r}")
+        self.num_vehicles = int(num_vehicles)
+        self.physics_dt = float(physics_dt)
+        n = self.num_vehicles
+        self._p = self.params.to_array()
+        self._state = np.zeros((n, L.NS))
+        self._time = np.zeros(n)
+        self._k = np.zeros((5, n, L.NS))
+        self._work = np.zeros((n, L.NK))
+        self._deriv = np.zeros((n, L.NS))
+        self._mu = np.zeros((n, 4))
+        self._surf = np.zeros((n, 4), dtype=np.int64)
+        self._steer_cmd = np.zeros((n, 2))
+        self._brake_cmd = np.zeros((n, 4))
+        self._steer = np.zeros(n)
+        self._drive = np.zeros((n, 4))
+        self._roads, self._road_counts = pack_roads([FrictionMap.uniform("dry_asphalt")] * n)
+        self._advance = advance_batch if n >= PARALLEL_MIN_BATCH else advance_serial
+        self._truth: dict[str, np.ndarray] | None = None
+
+    # ------------------------------------------------------------------ reset
+    def reset(
+        self,
+        speed: float | np.ndarray = 0.0,
+        road: Road | Sequence[Road] = "dry_asphalt",
+        steer: float | np.ndarray = 0.0,
+        heading: float | np.ndarray = 0.0,
+    ) -> None:
+        """Static equilibrium, rolling straight ahead at `speed` (m/s, >= 0) on `road`.
+
+        road: one surface name, peak mu or FrictionMap for all vehicles, or a sequence of N.
+        steer: initial road-wheel angle (rad); heading: initial yaw angle (rad).
+        Wheels start free-rolling (the slip that balances rolling resistance), brakes released.
+        """
+        n = self.num_vehicles
+        speed = _batch(speed, n, (), "speed")
+        if (speed < 0).any() or (speed > 70.0).any():
+            raise ValueError("speed must be in [0, 70] m/s")
+        steer = self._check_steer(steer)
+        heading = _batch(heading, n, (), "heading")
+        if isinstance(road, (list, tuple)):
+            if len(road) != n:
+                raise ValueError(f"road: expected one road or a sequence of {n}, got {len(road)}")
+            maps = [as_friction_map(r) for r in road]
+        else:
+            maps = [as_friction_map(road)] * n
+        self._roads, self._road_counts = pack_roads(maps)
+
+        p = self.params
+        st = p.static_state()
+        s = self._state
+        s[:] = 0.0
+        s[:, L.Z] = st["Z"]
+        s[:, L.YAW] = heading
+        s[:, L.ZU : L.ZU + 4] = st["zu"]
+        s[:, L.U] = speed
+        # free rolling: the wheel's tire force balances its rolling-resistance torque, Fx = -fr Fz
+        fz = p.static_wheel_loads
+        self._time[:] = 0.0
+        self._steer[:] = steer
+        self._brake_cmd[:] = 0.0
+        self._drive[:] = 0.0
+        self._refresh()
+        c_kappa, _ = self.tire.stiffness(fz[None, :], self._mu, self._surf)
+        moving = (speed > 0)[:, None]
+        kappa0 = np.where(moving, -p.rolling_resistance * fz / c_kappa, 0.0)
+        s[:, L.KAPPA : L.KAPPA + 4] = kappa0
+        s[:, L.OMEGA : L.OMEGA + 4] = speed[:, None] * (1.0 + kappa0) / p.wheel_radius
+        for i in range(n):
+            s[i, L.DELTA], s[i, L.DELTA + 1] = wheel_angle_commands(steer[i], p.ackermann, p.wheelbase, p.half_track_front)
+        self._truth = None
+
+    # ------------------------------------------------------------------ step
+    def step(
+        self,
+        brake_torque: np.ndarray,
+        steer: float | np.ndarray | None = None,
+        substeps: int = 10,
+        drive_torque: np.ndarray | None = None,
+    ) -> None:
+        """Advance by `substeps` x physics_dt with the inputs held constant.
+
+        brake_torque: (N, 4) commanded brake torques, N m, >= 0 (broadcast allowed).
+        steer: (N,) mean road-wheel angle command, rad; None keeps the last one.
+        drive_torque: optional (N, 4) wheel drive torques, N m.
+        """
+        n = self.num_vehicles
+        brake = _batch(brake_torque, n, (4,), "brake_torque")
+        if (brake < 0).any():
+            raise ValueError("brake_torque must be >= 0 N m")
+        if not isinstance(substeps, (int, np.integer)) or substeps < 1:
+            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        self._brake_cmd[:] = brake
+        if steer is not None:
+            self._steer[:] = self._check_steer(steer)
+        self._drive[:] = 0.0 if drive_torque is None else _batch(drive_torque, n, (4,), "drive_torque")
+        self._advance(
+            self._state, self._time, self._brake_cmd, self._steer, self._drive, self._roads, self._road_counts,
+            self._p, self.tire.model_id, self.tire.params, self.physics_dt, int(substeps),
+            self._k, self._work, self._mu, self._surf, self._steer_cmd,
+        )
+        self._truth = None
+
+    def _check_steer(self, steer) -> np.ndarray:
+        steer = _batch(steer, self.num_vehicles, (), "steer")
+        if (np.abs(steer) > self.params.steer_max).any():
+            raise ValueError(f"steer must be within ±{self.params.steer_max} rad (VehicleParams.steer_max)")
+        return steer
+
+    def _refresh(self) -> None:
+        evaluate(
+            self._state, self._time, self._brake_cmd, self._steer, self._drive, self._roads, self._road_counts,
+            self._p, self.tire.model_id, self.tire.params, self._deriv, self._work, self._mu, self._surf,
+            self._steer_cmd,
+        )
+
+    # ------------------------------------------------------------------ outputs
+    @property
+    def truth(self) -> dict[str, np.ndarray]:
+        """True plant signals in public-output signs (SPEC §2); arrays of shape (N,) or (N, 4).
+
+        Keys: t, x, y, psi, vx, vy, r, ax, ay, z, roll, pitch, omega, slip, slip_angle, Fx, Fy,
+        Fz, brake_torque (actuator capacity), brake_torque_applied, steer (N, 2), mu, distance.
+        """
+        if self._truth is None:
+            self._refresh()
+            self._truth = public_truth(self._state, self._deriv, self._work, self._time, self._mu, self._p)
+        return self._truth
+
+    @property
+    def state(self) -> np.ndarray:
+        """Copy of the raw (N, NS) state in plant-internal ISO signs (layout in ``layout.py``)."""
+        return self._state.copy()
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Overwrite the raw state (for tests and analysis); shape (N, NS), finite."""
+        self._state[:] = _batch(state, self.num_vehicles, (L.NS,), "state")
+        self._truth = None
+
+    def energy(self) -> dict[str, np.ndarray]:
+        """Mechanical energy (kinetic + potential, J) and the integrated sinks (J), per vehicle."""
+        return mechanical_energy(self._state, self.params)
+
+
+def mechanical_energy(s: np.ndarray, p: VehicleParams) -> dict[str, np.ndarray]:
+    """Kinetic + potential energy of states s (N, NS) and the energy integrals carried in the state."""
+    st = p.static_state()
+    mu = p.unsprung_masses
+    kin = 0.5 * p.mass * (s[:, L.U] ** 2 + s[:, L.V] ** 2) + 0.5 * p.yaw_inertia * s[:, L.R] ** 2
+    kin += 0.5 * p.sprung_mass * s[:, L.W] ** 2 + 0.5 * p.roll_inertia * s[:, L.P] ** 2
+    kin += 0.5 * p.pitch_inertia * s[:, L.Q] ** 2
+    kin += 0.5 * (mu * s[:, L.ZUD : L.ZUD + 4] ** 2).sum(axis=1)
+    kin += 0.5 * p.wheel_inertia * (s[:, L.OMEGA : L.OMEGA + 4] ** 2).sum(axis=1)
+    xr = p.corner_x - p.sprung_cg_x
+    length = s[:, [L.Z]] - xr * s[:, [L.PITCH]] + p.corner_y * s[:, [L.ROLL]] - s[:, L.ZU : L.ZU + 4]
+    k = np.array([p.spring_front] * 2 + [p.spring_rear] * 2)
+    pot = GRAVITY * (p.sprung_mass * s[:, L.Z] + (mu * s[:, L.ZU : L.ZU + 4]).sum(axis=1))
+    pot += 0.5 * (k * (length - st["free_length"]) ** 2).sum(axis=1)
+    for i, k_arb, t in ((0, p.antiroll_front, p.half_track_front), (2, p.antiroll_rear, p.half_track_rear)):
+        pot += 0.5 * k_arb * ((length[:, i] - length[:, i + 1]) / (2 * t)) ** 2
+    deflection = np.maximum(p.tire_unloaded_radius - s[:, L.ZU : L.ZU + 4], 0.0)
+    pot += 0.5 * p.tire_vertical_stiffness * (deflection**2).sum(axis=1)
+    sinks = s[:, L.E_DAMPER : L.E_DRIVE].sum(axis=1)
+    return {"kinetic": kin, "potential": pot, "dissipated": sinks, "drive_work": s[:, L.E_DRIVE].copy()}
