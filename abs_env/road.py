@@ -16,7 +16,6 @@ import numpy as np
 from numba import njit
 
 from abs_env.tires.surfaces import SURFACE_NAMES, burckhardt_peak
-from abs_env.vehicle import layout as L
 
 SURFACES: dict[str, float] = {
     name: float(burckhardt_peak(i)[1]) for i, name in enumerate(SURFACE_NAMES)
@@ -24,6 +23,10 @@ SURFACES: dict[str, float] = {
 """Peak friction coefficient of each named surface (Burckhardt curve maximum)."""
 
 Surface = Union[str, float]
+
+# rows of FrictionMap.to_array(): kind, a, b, c, d, surface shape index, peak mu
+RULE_BASE, RULE_X_GE, RULE_Y_LT, RULE_T_GE, RULE_RECT = -1, 0, 1, 2, 3
+RULE_WIDTH = 7
 
 
 def resolve_surface(surface: Surface, what: str = "surface") -> tuple[int, float]:
@@ -50,7 +53,7 @@ class FrictionMap:
     base: Surface
     rules: tuple[tuple[str, tuple[float, float, float, float], Surface], ...] = ()
 
-    _KINDS = {"x_ge": L.RULE_X_GE, "y_lt": L.RULE_Y_LT, "t_ge": L.RULE_T_GE, "rect": L.RULE_RECT}
+    _KINDS = {"x_ge": RULE_X_GE, "y_lt": RULE_Y_LT, "t_ge": RULE_T_GE, "rect": RULE_RECT}
 
     def __post_init__(self) -> None:
         resolve_surface(self.base, "base surface")
@@ -86,8 +89,8 @@ class FrictionMap:
         return cls(base, tuple(("rect", (x0, x1, y0, y1), s) for x0, x1, y0, y1, s in patches))
 
     def to_array(self) -> np.ndarray:
-        """Rows of :data:`layout.RULE_WIDTH` floats read by :func:`surface_under`."""
-        rows = [[L.RULE_BASE, 0, 0, 0, 0, *resolve_surface(self.base)]]
+        """Rows of :data:`RULE_WIDTH` floats read by :func:`surface_under`."""
+        rows = [[RULE_BASE, 0, 0, 0, 0, *resolve_surface(self.base)]]
         rows += [[self._KINDS[k], *args, *resolve_surface(s)] for k, args, s in self.rules]
         return np.array(rows, dtype=np.float64)
 
@@ -110,7 +113,7 @@ def pack_roads(roads: Sequence[FrictionMap]) -> tuple[np.ndarray, np.ndarray]:
     """Stack N maps into a (N, K, RULE_WIDTH) array and a (N,) rule count."""
     arrays = [r.to_array() for r in roads]
     k = max(len(a) for a in arrays)
-    out = np.zeros((len(arrays), k, L.RULE_WIDTH))
+    out = np.zeros((len(arrays), k, RULE_WIDTH))
     for i, a in enumerate(arrays):
         out[i, : len(a)] = a
     return out, np.array([len(a) for a in arrays], dtype=np.int64)
@@ -125,13 +128,13 @@ def surface_under(rules: np.ndarray, count: int, t: float, x: float, y: float) -
         kind = int(rules[k, 0])
         a = rules[k, 1]
         hit = False
-        if kind == L.RULE_X_GE:
+        if kind == RULE_X_GE:
             hit = x >= a
-        elif kind == L.RULE_Y_LT:
+        elif kind == RULE_Y_LT:
             hit = y < a
-        elif kind == L.RULE_T_GE:
+        elif kind == RULE_T_GE:
             hit = t >= a
-        elif kind == L.RULE_RECT:
+        elif kind == RULE_RECT:
             hit = a <= x < rules[k, 2] and rules[k, 3] <= y < rules[k, 4]
         if hit:
             surf = int(rules[k, 5])

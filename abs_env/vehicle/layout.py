@@ -40,7 +40,3 @@ NP = 59
 # applied brake torque TAPP, suspension force FSUS, length LEN and its rate LDOT, body-frame tire forces FXB/FYB
 K_FX, K_FY, K_FZ, K_VWX, K_VWY, K_TAPP, K_FSUS, K_LEN, K_LDOT, K_FXB, K_FYB = 0, 4, 8, 12, 16, 20, 24, 28, 32, 36, 40
 NK = 44
-
-# ---- road rule rows (FrictionMap.to_array) ----
-RULE_BASE, RULE_X_GE, RULE_Y_LT, RULE_T_GE, RULE_RECT = -1, 0, 1, 2, 3
-RULE_WIDTH = 7  # kind, a, b, c, d, surface index, peak mu

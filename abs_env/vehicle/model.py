@@ -195,6 +195,23 @@ class Vehicle:
         """Copy of the raw (N, NS) state in plant-internal ISO signs (layout in ``layout.py``)."""
         return self._state.copy()
 
+    def derivative(self, state: np.ndarray | None = None) -> np.ndarray:
+        """d(state)/dt (N, NS) at `state` (default: the current state) and the last inputs.
+
+        Plant-internal signs; the continuous-time right-hand side integrated by RK4, exposed
+        for reference integrations (e.g. scipy's Radau) and analysis.
+        """
+        if state is None:
+            self._refresh()
+            return self._deriv.copy()
+        saved = self._state.copy()
+        try:
+            self._state[:] = _batch(state, self.num_vehicles, (L.NS,), "state")
+            self._refresh()
+            return self._deriv.copy()
+        finally:
+            self._state[:] = saved
+
     def set_state(self, state: np.ndarray) -> None:
         """Overwrite the raw state (for tests and analysis); shape (N, NS), finite."""
         self._state[:] = _batch(state, self.num_vehicles, (L.NS,), "state")
