@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/abs-env paper-plant
+	$(BIN)/abs-env paper
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

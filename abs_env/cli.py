@@ -1,0 +1,43 @@
+"""The ``abs-env`` command line: ``paper``, ``bench``, ``validate``, ``tires``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = argparse.ArgumentParser(prog="abs-env", description="ABS research environment: plant, estimators, benchmarks.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    paper = sub.add_parser("paper", help="the paper's manoeuvre on the truth plant: key numbers and a plot")
+    paper.add_argument("--out", type=Path, default=None, help="output folder (default runs/paper-<time>)")
+    paper.add_argument("--tire", default="sti", help="tire model: sti, pac2002, burckhardt, dugoff")
+    sub.add_parser("bench", help="performance benchmarks (python -m abs_env.bench --help)", add_help=False)
+    sub.add_parser("tires", help="peak mu, peak slip and stiffness per tire model and surface", add_help=False)
+    sub.add_parser("validate", help="plant validation against analytic physics (table of numbers)", add_help=False)
+    args, rest = parser.parse_known_args(argv)
+    if args.command == "bench":
+        from abs_env.bench import main as bench_main
+
+        bench_main(rest)
+    elif args.command == "validate":
+        from abs_env.validation import main as validate_main
+
+        validate_main(rest)
+    elif args.command == "tires":
+        from abs_env.tires.__main__ import main as tires_main
+
+        tires_main(rest)
+    else:
+        if rest:
+            parser.error(f"unrecognized arguments: {' '.join(rest)}")
+        from abs_env.paper import run_report
+
+        out = run_report(args.out, args.tire)
+        print(f"\nReport written to {out}/ (summary.md, paper_plant.png)")
+
+
+if __name__ == "__main__":
+    main()

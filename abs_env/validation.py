@@ -1,0 +1,363 @@
+"""Physics validation of the 16-DOF truth plant against analytic results.
+
+``abs-env validate`` (or ``python -m abs_env.validation``) runs every check and prints a
+table of measured values, expected values and tolerances; the test suite asserts the same
+checks. Each tolerance is derived in the check's docstring from the effects the analytic
+result neglects, not tuned to pass.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from tqdm import tqdm
+
+from abs_env.metrics import stopping_distance
+from abs_env.road import SURFACES, FrictionMap
+from abs_env.tires import TIRE_MODELS
+from abs_env.vehicle import GRAVITY, Vehicle, VehicleParams, mechanical_energy, simulate
+from abs_env.vehicle import layout as L
+
+P = VehicleParams.paper_sedan()
+AERO = 0.5 * P.air_density * P.drag_coefficient * P.frontal_area  # N s²/m²
+V100 = 100 / 3.6  # m/s
+
+
+@dataclass(frozen=True)
+class Check:
+    """One validated quantity. kind: 'rel' |m/e - 1| <= tol, 'abs' |m - e| <= tol, 'max' m <= e, 'min' m >= e."""
+
+    name: str
+    measured: float
+    expected: float
+    tolerance: float
+    kind: str
+    unit: str = ""
+
+    @property
+    def passed(self) -> bool:
+        m, e, tol = self.measured, self.expected, self.tolerance
+        if not np.isfinite(m):
+            return False
+        if self.kind == "rel":
+            return abs(m / e - 1.0) <= tol
+        if self.kind == "abs":
+            return abs(m - e) <= tol
+        if self.kind == "max":
+            return m <= e
+        return m >= e
+
+    def row(self) -> str:
+        crit = {"rel": f"±{self.tolerance:.0%}", "abs": f"±{self.tolerance:.3g}", "max": "≤", "min": "≥"}[self.kind]
+        return (f"| {self.name} | {self.measured:.6g} | {crit} {self.expected:.6g} {self.unit} | "
+                f"{'pass' if self.passed else 'FAIL'} |")
+
+
+def _distance_with_drag(v0: float, mu: float) -> float:
+    """Stop from v0 under m v dv/dx = -(mu m g + c v²): (m / 2c) ln(1 + c v0² / (mu m g)), m."""
+    return P.mass / (2 * AERO) * np.log(1 + AERO * v0**2 / (mu * P.mass * GRAVITY))
+
+
+def static_equilibrium() -> list[Check]:
+    """Loads from the moment balance; at rest every rate stays at round-off level for 2 s."""
+    car = Vehicle(P)
+    car.reset(speed=0.0)
+    fz = car.truth["Fz"][0]
+    rates = [L.U, L.V, L.W, L.P, L.Q, L.R, *range(L.ZUD, L.ZUD + 4), *range(L.OMEGA, L.OMEGA + 4)]
+    positions = [L.X, L.Y, L.Z, *range(L.ZU, L.ZU + 4)]
+    s0 = car.state
+    simulate(car, 2.0)
+    return [
+        Check("static: sum Fz = m g", fz.sum(), P.mass * GRAVITY, 1e-12, "rel", "N"),
+        Check("static: front axle load", fz[:2].sum(), 7553.0, 1.0, "abs", "N"),
+        Check("static: rear axle load", fz[2:].sum(), 5209.0, 1.0, "abs", "N"),
+        Check("static: drift over 2 s", np.abs(car.state[0, positions] - s0[0, positions]).max(), 1e-4, 0, "max", "m"),
+        Check("static: largest acceleration after 2 s", np.abs(car.derivative()[0, rates]).max(), 1e-6, 0, "max", "m/s²"),
+    ]
+
+
+def rolling_start() -> list[Check]:
+    """At 100 km/h the body only answers the coast-down deceleration: pitch at most twice its quasi-static value."""
+    car = Vehicle(P)
+    car.reset(speed=V100)
+    tr = simulate(car, 1.0, signals=("pitch", "roll", "z"))
+    decel = (P.rolling_resistance * P.mass * GRAVITY + AERO * V100**2) / P.mass
+    k_ride = 1.0 / (1.0 / P.spring_rear + 1.0 / P.tire_vertical_stiffness)
+    pitch_qs = P.mass * decel * P.cg_height / P.wheelbase / k_ride / P.wheelbase
+    return [
+        Check("rolling start: peak |pitch| in 1 s (2x quasi-static)", np.abs(tr["pitch"]).max(), 2 * pitch_qs, 0, "max", "rad"),
+        Check("rolling start: heave in 1 s", np.ptp(tr["z"]), 1e-3, 0, "max", "m"),
+    ]
+
+
+def symmetry() -> list[Check]:
+    """Symmetric braking: exactly no yaw, lateral motion or roll; ±steer: mirrored responses."""
+    car = Vehicle(P)
+    car.reset(speed=V100)
+    tr = simulate(car, 2.0, brake=np.full(4, 800.0), signals=("r", "vy", "roll"))
+    pair = Vehicle(P, num_vehicles=2)
+    pair.reset(speed=20.0)
+    tm = simulate(pair, 2.0, steer=np.array([0.03, -0.03]), brake=np.full(4, 300.0), signals=("vy", "r", "roll", "y", "vx"))
+    mirror = max(np.abs(tm[k][:, 0] + tm[k][:, 1]).max() / np.abs(tm[k]).max() for k in ("vy", "r", "roll", "y"))
+    return [
+        Check("symmetric braking: max |r|, |vy|, |roll|", max(np.abs(tr[k]).max() for k in tr), 1e-9, 0, "max"),
+        Check("mirrored steer: relative mirror error", mirror, 1e-9, 0, "max"),
+    ]
+
+
+def braking_load_transfer() -> list[Check]:
+    """Steady braking: axle load transfer m a h / L within 3 % (aero at the CG ≤ 0.5 % of the braking force)."""
+    car = Vehicle(P)
+    car.reset(speed=20.0)
+    tr = simulate(car, 2.0, brake=np.full(4, 400.0), signals=("ax", "Fz", "slip"))
+    a = -tr["ax"][-1, 0]
+    transfer = tr["Fz"][-1, 0, :2].sum() - P.static_wheel_loads[:2].sum()
+    return [Check("steady braking: front axle load transfer", transfer, P.mass * a * P.cg_height / P.wheelbase, 0.03, "rel", "N")]
+
+
+def steady_cornering() -> list[Check]:
+    """Constant-speed steady circles (20 m/s, ay ≤ 0.15 g) against the linear bicycle model.
+
+    K = Wf/Cf - Wr/Cr with the tire's own cornering stiffness at static load; K is a small
+    difference (17 % of Wf/Cf), so the 10 % band is about 2 % of either axle's slip angle:
+    lateral load transfer and the tan/angle difference stay well inside. Rolling resistance is
+    off: with load transfer it yaws the car (outer wheels roll harder), a moment the bicycle lacks.
+    """
+    params = P.replace(rolling_resistance=0.0)
+    steers = np.array([0.004, 0.008, 0.012])
+    speed = 20.0
+    n = len(steers)
+    car = Vehicle(params, num_vehicles=n)
+    car.reset(speed=speed)
+    integral = np.zeros(n)
+
+    def drive(t, truth):  # PI speed control on equal rear-wheel drive torques
+        err = speed - truth["vx"]
+        integral[:] += err * 0.01
+        torque = 3000.0 * (err + integral) + 0.5 * AERO * speed**2 * P.wheel_radius
+        out = np.zeros((n, 4))
+        out[:, 2:] = torque[:, None]
+        return out
+
+    tr = simulate(car, 6.0, steer=steers, drive=drive, signals=("vx", "r", "ay"))
+    u, r, ay = tr["vx"][-1], tr["r"][-1], tr["ay"][-1]
+    fz = P.static_wheel_loads
+    _, c_alpha = car.tire.stiffness(fz, SURFACES["dry_asphalt"], 0)
+    k_bicycle = fz[:2].sum() / (2 * c_alpha[0]) - fz[2:].sum() / (2 * c_alpha[2])
+    k_measured = np.polyfit(ay / GRAVITY, steers - P.wheelbase * r / u, 1)[0]
+    gain_bicycle = speed / (P.wheelbase + k_bicycle * speed**2 / GRAVITY)
+    return [
+        Check("cornering: understeer gradient K", k_measured, k_bicycle, 0.10, "rel", "rad/g"),
+        Check("cornering: yaw-rate gain r/δ", r[0] / steers[0], gain_bicycle, 0.05, "rel", "1/s"),
+        Check("cornering: largest ay", ay.max() / GRAVITY, 0.3, 0, "max", "g"),
+    ]
+
+
+def locked_wheel_stops(tire: str = "sti") -> list[Check]:
+    """100 km/h, brakes at their maximum: from the moment all four wheels are locked the stop
+    follows v²/(2 mu_slide g) (+ drag) within 3 %.
+
+    Measuring from lock removes the actuator delay and the wheel spin-down (the paper's wheel
+    inertia of 4.07 kg m² takes ~0.4 s to stop on dry asphalt); the 3 % allows for the pitch
+    transient and relaxation lag at lock-up. Locked wheels carry no rolling resistance.
+    """
+    names = list(SURFACES)
+    car = Vehicle(P, tire=tire, num_vehicles=len(names))
+    car.reset(speed=V100, road=names)
+    tr = simulate(car, 90.0, brake=P.brake_max, until_stopped=0.1, signals=("vx", "slip", "distance"))
+    checks = []
+    for i, name in enumerate(names):
+        locked = np.flatnonzero((tr["slip"][:, i] > 0.99).all(axis=1))
+        k = int(locked[0]) if locked.size else len(tr["vx"]) - 1
+        mu_slide = car.tire.slide_mu(P.static_wheel_loads[0], SURFACES[name], i)
+        measured = stopping_distance(tr["distance"][:, i], tr["vx"][:, i], onset=k)
+        checks.append(Check(f"locked stop {tire}/{name}: distance after lock",
+                            measured, _distance_with_drag(tr["vx"][k, i], mu_slide), 0.03, "rel", "m"))
+    return checks
+
+
+def peak_slip_oracle() -> list[Check]:
+    """Truth-fed slip control at each wheel's peak slip never beats the peak-friction bound.
+
+    Bound: every wheel at the highest peak mu over the loads seen in braking, plus drag.
+    Upper check (1.25x) shows the oracle is good enough for the bound to be meaningful.
+    """
+    names = ["dry_asphalt", "wet_asphalt", "snow"]
+    car = Vehicle(P, num_vehicles=len(names))
+    car.reset(speed=V100, road=names)
+    fz = P.static_wheel_loads
+    surf = np.array([list(SURFACES).index(s) for s in names])
+    mu = np.array([SURFACES[s] for s in names])
+    target = -car.tire.peak(fz[None, :], mu[:, None], surf[:, None])[0]
+
+    def brake(t, truth):  # balance the tire torque, plus slip feedback
+        return np.clip(P.wheel_radius * truth["Fx"] + 4000.0 * (target - truth["slip"]), 0.0, P.brake_max)
+
+    tr = simulate(car, 60.0, brake=brake, control_dt=0.001, until_stopped=0.1, signals=("vx", "distance"))
+    checks = []
+    loads = np.linspace(0.3, 1.6, 27) * fz[0]
+    for i, name in enumerate(names):
+        measured = stopping_distance(tr["distance"][:, i], tr["vx"][:, i])
+        bound = _distance_with_drag(V100, car.tire.peak(loads, mu[i], surf[i])[1].max())
+        checks.append(Check(f"peak-slip oracle {name}: distance ≥ peak-mu bound", measured, bound, 0, "min", "m"))
+        checks.append(Check(f"peak-slip oracle {name}: distance ≤ 1.25 × bound", measured, 1.25 * bound, 0, "max", "m"))
+    return checks
+
+
+def coast_down() -> list[Check]:
+    """(m + Σ Iw/Rw²) v̇ = -(fr m g + ½ ρ Cd A v²) within 2 %: the wheels' spin energy coasts down too.
+
+    (Without the rotating mass, 149.5 kg for the paper's Iw = 4.07 kg m², the law is 11 % off.)
+    Residual: free-rolling slip ~1e-3 and the first 0.5 s of pitch settling, skipped.
+    """
+    car = Vehicle(P)
+    car.reset(speed=30.0)
+    tr = simulate(car, 10.0, signals=("vx", "ax"))
+    v = tr["vx"][50:, 0]
+    predicted = -(P.rolling_resistance * P.mass * GRAVITY + AERO * v**2) / (P.mass + P.rotating_mass)
+    return [Check("coast-down: worst relative deceleration error", np.abs(tr["ax"][50:, 0] / predicted - 1).max(), 0.02, 0, "max")]
+
+
+def energy_budget() -> list[Check]:
+    """Braking in a turn: kinetic + potential + dissipated - drive work is conserved within 1 % of the kinetic energy.
+
+    The horizontal-to-pitch/roll coupling and the roll-centre jacking forces are not work-
+    conjugate in the small-angle model; their work is of order F h Δθ ≈ 10 kN · 0.5 m · 0.05 rad.
+    """
+    car = Vehicle(P)
+    car.reset(speed=20.0)
+    e0 = mechanical_energy(car.state, P)
+    simulate(car, 8.0, brake=lambda t, tr: np.full((1, 4), 600.0 if t >= 1.5 else 0.0),
+             steer=lambda t, tr: np.array([min(t / 0.5, 1.0) * 0.03]), until_stopped=0.1)
+    e1 = mechanical_energy(car.state, P)
+    budget = (e1["kinetic"] + e1["potential"] + e1["dissipated"] - e1["drive_work"])[0]
+    start = (e0["kinetic"] + e0["potential"])[0]
+    return [Check("energy budget: residual / initial kinetic energy", abs(budget - start) / e0["kinetic"][0], 0.01, 0, "max")]
+
+
+def step_convergence() -> list[Check]:
+    """Halving physics_dt moves the 80 km/h, 700 N m stop by < 1 cm; RK4 at 1 ms matches Radau (rtol 1e-9)."""
+    from scipy.integrate import solve_ivp
+
+    distances = []
+    for dt in (1e-3, 5e-4):
+        car = Vehicle(P, physics_dt=dt)
+        car.reset(speed=80 / 3.6)
+        tr = simulate(car, 20.0, brake=np.full(4, 700.0), until_stopped=0.1, signals=("vx", "distance"))
+        distances.append(stopping_distance(tr["distance"][:, 0], tr["vx"][:, 0]))
+    car = Vehicle(P)
+    car.reset(speed=20.0)
+    s0 = car.state[0]
+    car.step(np.full(4, 600.0), 0.03, substeps=1500)  # 1.5 s braking and steering, RK4
+    rk4 = car.state[0]
+    ref = solve_ivp(lambda t, y: car.derivative(y[None, :])[0], (0.0, 1.5), s0, method="Radau", rtol=1e-9, atol=1e-9)
+    idx = [L.X, L.Y, L.U, L.V, L.R, L.OMEGA, L.OMEGA + 2, L.PITCH, L.ROLL]
+    err = np.abs(rk4[idx] - ref.y[idx, -1]) / np.maximum(np.abs(ref.y[idx, -1]), 1e-3)
+    return [
+        Check("step convergence: |Δ stopping distance| for dt/2", abs(distances[0] - distances[1]), 0.01, 0, "max", "m"),
+        Check("RK4 vs Radau after 1.5 s: worst relative state error", err.max() if ref.success else np.nan, 1e-5, 0, "max"),
+    ]
+
+
+def standstill() -> list[Check]:
+    """Brake to a stop and hold 3 s (every 1 ms sample), and a car at rest with no input."""
+    car = Vehicle(P)
+    car.reset(speed=15.0)
+    tr = simulate(car, 8.0, brake=np.full(4, 800.0), control_dt=0.001,
+                  signals=("t", "vx", "x", "omega", "brake_torque_applied"))
+    vx = tr["vx"][:, 0]
+    k = int(np.flatnonzero(vx == 0.0)[0]) if (vx == 0.0).any() else len(vx) - 1
+    hold = slice(k, None)
+    rest = Vehicle(P)
+    rest.reset(speed=0.0)
+    before = rest.state
+    simulate(rest, 3.0)
+    moved = np.abs(rest.state[0, [L.X, L.Y, L.U, L.V, L.R]] - before[0, [L.X, L.Y, L.U, L.V, L.R]]).max()
+    return [
+        Check("standstill: finite samples", float(np.isfinite(vx).all()), 1.0, 0, "abs"),
+        Check("standstill: min vx", vx.min(), -1e-6, 0, "min", "m/s"),
+        Check("standstill: hold time after the stop", tr["t"][-1, 0] - tr["t"][k, 0], 3.0, 0, "min", "s"),
+        Check("standstill: creep (position change while held)", np.ptp(tr["x"][hold, 0]), 1e-3, 0, "max", "m"),
+        Check("standstill: brake-torque change while held", np.abs(np.diff(tr["brake_torque_applied"][hold, 0], axis=0)).max(), 1e-6, 0, "max", "N m"),
+        Check("at rest, no input, 3 s: movement", moved, 0.0, 0, "max"),
+    ]
+
+
+def split_mu() -> list[Check]:
+    """Left wheels on dry asphalt, right on snow: the left side retards more and the car yaws left."""
+    car = Vehicle(P)
+    car.reset(speed=V100, road=FrictionMap.split("dry_asphalt", "snow"))
+    tr = simulate(car, 0.5, brake=np.array([1200.0, 1200.0, 600.0, 600.0]), signals=("r", "Fx"))
+    return [
+        Check("split-mu: min yaw rate after 0.1 s (left > 0)", tr["r"][10:, 0].min(), 0.0, 0, "min", "rad/s"),
+        Check("split-mu: min Fx_fl - Fx_fr after 0.1 s", (tr["Fx"][10:, 0, 0] - tr["Fx"][10:, 0, 1]).min(), 0.0, 0, "min", "N"),
+    ]
+
+
+def lift_off() -> list[Check]:
+    """A wheel thrown above the ground carries Fz = 0 and no tire force until it lands."""
+    car = Vehicle(P)
+    car.reset(speed=20.0)
+    s = car.state
+    s[0, L.ZU] = P.tire_unloaded_radius + 0.02
+    s[0, L.ZUD] = 0.2
+    car.set_state(s)
+    airborne, worst = 0, 0.0
+    for _ in range(200):
+        car.step(np.full(4, 300.0), 0.0, substeps=1)
+        if car.state[0, L.ZU] > P.tire_unloaded_radius:
+            airborne += 1
+            tr = car.truth
+            worst = max(worst, abs(tr["Fz"][0, 0]), abs(tr["Fx"][0, 0]), abs(tr["Fy"][0, 0]))
+    return [
+        Check("lift-off: samples in the air", airborne, 5, 0, "min"),
+        Check("lift-off: largest |Fz|, |Fx|, |Fy| while airborne", worst, 0.0, 0, "max", "N"),
+        Check("lift-off: Fz after landing", car.truth["Fz"][0, 0], 0.0, 0, "min", "N"),
+    ]
+
+
+def _locked_all() -> list[Check]:
+    return [c for tire in TIRE_MODELS for c in locked_wheel_stops(tire)]
+
+
+CHECKS: dict[str, Callable[[], list[Check]]] = {
+    "static": static_equilibrium,
+    "rolling_start": rolling_start,
+    "symmetry": symmetry,
+    "load_transfer": braking_load_transfer,
+    "cornering": steady_cornering,
+    "locked_stops": _locked_all,
+    "oracle": peak_slip_oracle,
+    "coast_down": coast_down,
+    "energy": energy_budget,
+    "convergence": step_convergence,
+    "standstill": standstill,
+    "split_mu": split_mu,
+    "lift_off": lift_off,
+}
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="abs-env validate", description="Plant validation against analytic physics.")
+    parser.add_argument("checks", nargs="*", help=f"subset to run (default: all): {', '.join(CHECKS)}")
+    args = parser.parse_args(argv)
+    unknown = sorted(set(args.checks) - set(CHECKS))
+    if unknown:
+        parser.error(f"unknown checks {unknown}; valid: {', '.join(CHECKS)}")
+    names = args.checks or list(CHECKS)
+    rows = []
+    for name in tqdm(names, desc="validate", unit="check"):
+        rows += CHECKS[name]()
+    print("| check | measured | criterion | result |\n|---|---:|---|---|")
+    print("\n".join(c.row() for c in rows))
+    failed = [c.name for c in rows if not c.passed]
+    print(f"\n{len(rows) - len(failed)} passed, {len(failed)} failed")
+    if failed:
+        raise SystemExit(1)
+
+
+if __name__ == "__main__":
+    main()
