@@ -1,4 +1,4 @@
-"""The ``abs-env`` command line: ``paper``, ``bench``, ``validate``, ``tires``."""
+"""The ``abs-env`` command line: ``paper``, ``bench``, ``validate``, ``params``, ``tires``."""
 
 from __future__ import annotations
 
@@ -16,12 +16,19 @@ def main(argv: list[str] | None = None) -> None:
     paper.add_argument("--tire", default="sti", help="tire model: sti, pac2002, burckhardt, dugoff")
     sub.add_parser("bench", help="performance benchmarks (python -m abs_env.bench --help)", add_help=False)
     sub.add_parser("tires", help="peak mu, peak slip and stiffness per tire model and surface", add_help=False)
+    sub.add_parser("params", help="the plant's parameter table (VehicleParams.paper_sedan)")
     sub.add_parser("validate", help="plant validation against analytic physics (table of numbers)", add_help=False)
     args, rest = parser.parse_known_args(argv)
     if args.command == "bench":
         from abs_env.bench import main as bench_main
 
         bench_main(rest)
+    elif args.command == "params":
+        from abs_env.vehicle import VehicleParams
+
+        print("| field | value | unit | meaning |\n|---|---:|---|---|")
+        for name, value, unit, doc in VehicleParams.paper_sedan().describe():
+            print(f"| `{name}` | {value:g} | {unit} | {doc} |")
     elif args.command == "validate":
         from abs_env.validation import main as validate_main
 

@@ -70,9 +70,9 @@ def _advance_one(s, t, brake_cmd, steer, drive, rules, count, p, model, tp, dt, 
 
 @njit(cache=True, parallel=True)
 def advance_batch(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, dt, substeps, K, WK, MU, SURF, SC):
-    """Advance every vehicle by `substeps` RK4 steps of dt seconds (threads over vehicles)."""
+    """Advance every vehicle by `substeps` RK4 steps of dt seconds (threads over vehicles); p is (N, NP)."""
     for n in prange(S.shape[0]):
-        T[n] = _advance_one(S[n], T[n], brake_cmd[n], steer[n], drive[n], rules[n], counts[n], p, model, tp,
+        T[n] = _advance_one(S[n], T[n], brake_cmd[n], steer[n], drive[n], rules[n], counts[n], p[n], model, tp,
                             dt, substeps, K[:, n], WK[n], MU[n], SURF[n], SC[n])
 
 
@@ -80,7 +80,7 @@ def advance_batch(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, dt
 def advance_serial(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, dt, substeps, K, WK, MU, SURF, SC):
     """Same as :func:`advance_batch` on one thread (lower overhead for small batches)."""
     for n in range(S.shape[0]):
-        T[n] = _advance_one(S[n], T[n], brake_cmd[n], steer[n], drive[n], rules[n], counts[n], p, model, tp,
+        T[n] = _advance_one(S[n], T[n], brake_cmd[n], steer[n], drive[n], rules[n], counts[n], p[n], model, tp,
                             dt, substeps, K[:, n], WK[n], MU[n], SURF[n], SC[n])
 
 
@@ -88,6 +88,7 @@ def advance_serial(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, d
 def evaluate(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, DS, WK, MU, SURF, SC):
     """Derivatives and per-corner quantities (work rows) at the current state of every vehicle."""
     for n in range(S.shape[0]):
-        SC[n, 0], SC[n, 1] = wheel_angle_commands(steer[n], p[L.P_ACK], p[L.P_WB], p[L.P_CY])
-        _road_under(S[n], T[n], rules[n], counts[n], p, MU[n], SURF[n])
-        rhs(S[n], DS[n], WK[n], brake_cmd[n], SC[n], drive[n], MU[n], SURF[n], p, model, tp)
+        pn = p[n]
+        SC[n, 0], SC[n, 1] = wheel_angle_commands(steer[n], pn[L.P_ACK], pn[L.P_WB], pn[L.P_CY])
+        _road_under(S[n], T[n], rules[n], counts[n], pn, MU[n], SURF[n])
+        rhs(S[n], DS[n], WK[n], brake_cmd[n], SC[n], drive[n], MU[n], SURF[n], pn, model, tp)

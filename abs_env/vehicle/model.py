@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from typing import Sequence, Union
 
 import numpy as np
@@ -18,6 +19,31 @@ Road = Union[Surface, FrictionMap]
 
 PARALLEL_MIN_BATCH = 64
 """Batches at least this large are advanced on all threads; smaller ones on one."""
+
+
+@functools.lru_cache(maxsize=256)
+def _packed(params: VehicleParams) -> np.ndarray:
+    return params.to_array()
+
+
+@functools.lru_cache(maxsize=256)
+def _static_heights(params: VehicleParams) -> tuple[float, np.ndarray]:
+    st = params.static_state()
+    return float(st["Z"]), st["zu"]
+
+
+@functools.lru_cache(maxsize=256)
+def _static_loads(params: VehicleParams) -> np.ndarray:
+    return params.static_wheel_loads
+
+
+def _per_vehicle(value, m: int, name: str) -> list:
+    """One value for all m reset vehicles, or a list/tuple of m values."""
+    if isinstance(value, (list, tuple)):
+        if len(value) != m:
+            raise ValueError(f"{name}: expected one value or a sequence of {m}, got {len(value)}")
+        return list(value)
+    return [value] * m
 
 
 def _batch(value, n: int, shape: tuple[int, ...], name: str) -> np.ndarray:
@@ -65,7 +91,8 @@ class Vehicle:
         self.num_vehicles = int(num_vehicles)
         self.physics_dt = float(physics_dt)
         n = self.num_vehicles
-        self._p = self.params.to_array()
+        self._vehicle_params = [self.params] * n
+        self._p = np.tile(_packed(self.params), (n, 1))
         self._state = np.zeros((n, L.NS))
         self._time = np.zeros(n)
         self._k = np.zeros((5, n, L.NS))
@@ -77,7 +104,8 @@ class Vehicle:
         self._brake_cmd = np.zeros((n, 4))
         self._steer = np.zeros(n)
         self._drive = np.zeros((n, 4))
-        self._roads, self._road_counts = pack_roads([FrictionMap.uniform("dry_asphalt")] * n)
+        self._maps = [FrictionMap.uniform("dry_asphalt")] * n
+        self._roads, self._road_counts = pack_roads(self._maps)
         self._advance = advance_batch if n >= PARALLEL_MIN_BATCH else advance_serial
         self._truth: dict[str, np.ndarray] | None = None
 
@@ -88,50 +116,63 @@ class Vehicle:
         road: Road | Sequence[Road] = "dry_asphalt",
         steer: float | np.ndarray = 0.0,
         heading: float | np.ndarray = 0.0,
+        params: VehicleParams | Sequence[VehicleParams] | None = None,
+        indices: Sequence[int] | np.ndarray | None = None,
     ) -> None:
-        """Static equilibrium, rolling straight ahead at `speed` (m/s, >= 0) on `road`.
+        """Static equilibrium, rolling straight ahead at `speed` (m/s, in [0, 70]) on `road`.
 
-        road: one surface name, peak mu or FrictionMap for all vehicles, or a sequence of N.
+        road: one surface name, peak mu or FrictionMap, or a sequence with one per reset vehicle.
         steer: initial road-wheel angle (rad); heading: initial yaw angle (rad).
+        params: new parameters (one, or one per reset vehicle); None keeps each vehicle's own.
+        indices: the vehicles to reset (default all); the others are left untouched.
         Wheels start free-rolling (the slip that balances rolling resistance), brakes released.
         """
-        n = self.num_vehicles
-        speed = _batch(speed, n, (), "speed")
+        idx = self._indices(indices)
+        m = len(idx)
+        speed = _batch(speed, m, (), "speed")
         if (speed < 0).any() or (speed > 70.0).any():
             raise ValueError("speed must be in [0, 70] m/s")
-        steer = self._check_steer(steer)
-        heading = _batch(heading, n, (), "heading")
-        if isinstance(road, (list, tuple)):
-            if len(road) != n:
-                raise ValueError(f"road: expected one road or a sequence of {n}, got {len(road)}")
-            maps = [as_friction_map(r) for r in road]
-        else:
-            maps = [as_friction_map(road)] * n
-        self._roads, self._road_counts = pack_roads(maps)
+        steer = self._check_steer(steer, m)
+        heading = _batch(heading, m, (), "heading")
+        for i, p in zip(idx, _per_vehicle(params, m, "params")) if params is not None else ():
+            if not isinstance(p, VehicleParams):
+                raise ValueError(f"params must be VehicleParams, got {type(p).__name__}")
+            self._vehicle_params[i] = p
+            self._p[i] = _packed(p)
+        for i, r in zip(idx, _per_vehicle(road, m, "road")):
+            self._maps[i] = as_friction_map(r)
+        self._roads, self._road_counts = pack_roads(self._maps)
 
-        p = self.params
-        st = p.static_state()
         s = self._state
-        s[:] = 0.0
-        s[:, L.Z] = st["Z"]
-        s[:, L.YAW] = heading
-        s[:, L.ZU : L.ZU + 4] = st["zu"]
-        s[:, L.U] = speed
-        # free rolling: the wheel's tire force balances its rolling-resistance torque, Fx = -fr Fz
-        fz = p.static_wheel_loads
-        self._time[:] = 0.0
-        self._steer[:] = steer
-        self._brake_cmd[:] = 0.0
-        self._drive[:] = 0.0
-        self._refresh()
-        c_kappa, _ = self.tire.stiffness(fz[None, :], self._mu, self._surf)
-        moving = (speed > 0)[:, None]
-        kappa0 = np.where(moving, -p.rolling_resistance * fz / c_kappa, 0.0)
-        s[:, L.KAPPA : L.KAPPA + 4] = kappa0
-        s[:, L.OMEGA : L.OMEGA + 4] = speed[:, None] * (1.0 + kappa0) / p.wheel_radius
-        for i in range(n):
-            s[i, L.DELTA], s[i, L.DELTA + 1] = wheel_angle_commands(steer[i], p.ackermann, p.wheelbase, p.half_track_front)
+        s[idx] = 0.0
+        self._time[idx] = 0.0
+        self._steer[idx] = steer
+        self._brake_cmd[idx] = 0.0
+        self._drive[idx] = 0.0
+        for j, i in enumerate(idx):
+            p = self._vehicle_params[i]
+            z, zu = _static_heights(p)
+            s[i, L.Z] = z
+            s[i, L.ZU : L.ZU + 4] = zu
+            s[i, L.YAW] = heading[j]
+            s[i, L.DELTA], s[i, L.DELTA + 1] = wheel_angle_commands(steer[j], p.ackermann, p.wheelbase, p.half_track_front)
+        self._refresh()  # road under the wheels, for the free-rolling slip below
+        # free rolling: the tire force balances the rolling-resistance torque, Fx = -fr Fz
+        fz = np.array([_static_loads(self._vehicle_params[i]) for i in idx])
+        c_kappa, _ = self.tire.stiffness(fz, self._mu[idx], self._surf[idx])
+        kappa0 = np.where((speed > 0)[:, None], -self._p[idx, L.P_FR, None] * fz / c_kappa, 0.0)
+        s[idx, L.KAPPA : L.KAPPA + 4] = kappa0
+        s[idx, L.OMEGA : L.OMEGA + 4] = speed[:, None] * (1.0 + kappa0) / self._p[idx, L.P_RW, None]
+        s[idx, L.U] = speed
         self._truth = None
+
+    def _indices(self, indices) -> np.ndarray:
+        if indices is None:
+            return np.arange(self.num_vehicles)
+        idx = np.asarray(indices)
+        if idx.ndim != 1 or idx.dtype.kind not in "iu" or (idx < 0).any() or (idx >= self.num_vehicles).any():
+            raise ValueError(f"indices must be a 1-D array of vehicle indices in [0, {self.num_vehicles})")
+        return idx
 
     # ------------------------------------------------------------------ step
     def step(
@@ -164,10 +205,11 @@ class Vehicle:
         )
         self._truth = None
 
-    def _check_steer(self, steer) -> np.ndarray:
-        steer = _batch(steer, self.num_vehicles, (), "steer")
-        if (np.abs(steer) > self.params.steer_max).any():
-            raise ValueError(f"steer must be within ±{self.params.steer_max} rad (VehicleParams.steer_max)")
+    def _check_steer(self, steer, count: int | None = None) -> np.ndarray:
+        steer = _batch(steer, self.num_vehicles if count is None else count, (), "steer")
+        limit = self.params.steer_max
+        if (np.abs(steer) > limit).any():
+            raise ValueError(f"steer must be within ±{limit} rad (VehicleParams.steer_max)")
         return steer
 
     def _refresh(self) -> None:
@@ -217,9 +259,10 @@ class Vehicle:
         self._state[:] = _batch(state, self.num_vehicles, (L.NS,), "state")
         self._truth = None
 
-    def energy(self) -> dict[str, np.ndarray]:
-        """Mechanical energy (kinetic + potential, J) and the integrated sinks (J), per vehicle."""
-        return mechanical_energy(self._state, self.params)
+    @property
+    def vehicle_params(self) -> list[VehicleParams]:
+        """The parameters of each vehicle (set by reset(params=...))."""
+        return list(self._vehicle_params)
 
 
 def mechanical_energy(s: np.ndarray, p: VehicleParams) -> dict[str, np.ndarray]:

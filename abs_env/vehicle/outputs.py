@@ -16,7 +16,7 @@ SLIP_SPEED_FLOOR = 0.1
 """Speed (m/s) below which the slip denominator is held, so slip is finite at standstill."""
 
 
-def braking_slip(v_wheel: np.ndarray, omega: np.ndarray, radius: float) -> np.ndarray:
+def braking_slip(v_wheel: np.ndarray, omega: np.ndarray, radius: float | np.ndarray) -> np.ndarray:
     """Paper eq. 5: (Vw cos alpha - R omega) / max(Vw cos alpha, R omega, floor); > 0 braking."""
     rolling = radius * omega
     return (v_wheel - rolling) / np.maximum(np.maximum(v_wheel, rolling), SLIP_SPEED_FLOOR)
@@ -41,7 +41,7 @@ def public_truth(s, ds, wk, t, mu, p) -> dict[str, np.ndarray]:
         "roll": s[:, L.ROLL].copy(),
         "pitch": s[:, L.PITCH].copy(),
         "omega": omega,
-        "slip": braking_slip(vwx, omega, p[L.P_RW]),
+        "slip": braking_slip(vwx, omega, p[:, L.P_RW, None]),
         "slip_angle": np.arctan2(-vwy, np.abs(vwx)),
         "Fx": -c4(L.K_FX),
         "Fy": c4(L.K_FY),
