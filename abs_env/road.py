@@ -120,10 +120,9 @@ def pack_roads(roads: Sequence[FrictionMap]) -> tuple[np.ndarray, np.ndarray]:
 
 
 @njit(cache=True)
-def surface_under(rules: np.ndarray, count: int, t: float, x: float, y: float) -> tuple[int, float]:
-    """Surface (shape index, peak mu) at world point (x, y) and time t; last matching rule wins."""
-    surf = int(rules[0, 5])
-    mu = rules[0, 6]
+def rule_under(rules: np.ndarray, count: int, t: float, x: float, y: float) -> int:
+    """Index of the rule (0 = base) that sets the surface at world point (x, y) and time t."""
+    last = 0
     for k in range(1, count):
         kind = int(rules[k, 0])
         a = rules[k, 1]
@@ -137,6 +136,12 @@ def surface_under(rules: np.ndarray, count: int, t: float, x: float, y: float) -
         elif kind == RULE_RECT:
             hit = a <= x < rules[k, 2] and rules[k, 3] <= y < rules[k, 4]
         if hit:
-            surf = int(rules[k, 5])
-            mu = rules[k, 6]
-    return surf, mu
+            last = k
+    return last
+
+
+@njit(cache=True)
+def surface_under(rules: np.ndarray, count: int, t: float, x: float, y: float) -> tuple[int, float]:
+    """Surface (shape index, peak mu) at world point (x, y) and time t; the last matching rule wins."""
+    k = rule_under(rules, count, t, x, y)
+    return int(rules[k, 5]), rules[k, 6]

@@ -225,11 +225,12 @@ class Vehicle:
         """True plant signals in public-output signs (SPEC §2); arrays of shape (N,) or (N, 4).
 
         Keys: t, x, y, psi, vx, vy, r, ax, ay, z, roll, pitch, omega, slip, slip_angle, Fx, Fy,
-        Fz, brake_torque (actuator capacity), brake_torque_applied, steer (N, 2), mu, distance.
+        Fz, brake_torque (actuator capacity), brake_torque_applied, steer (N, 2), mu, surface (shape
+        index of the surface under each wheel), distance.
         """
         if self._truth is None:
             self._refresh()
-            self._truth = public_truth(self._state, self._deriv, self._work, self._time, self._mu, self._p)
+            self._truth = public_truth(self._state, self._deriv, self._work, self._time, self._mu, self._surf, self._p)
         return self._truth
 
     @property
@@ -254,9 +255,10 @@ class Vehicle:
         finally:
             self._state[:] = saved
 
-    def set_state(self, state: np.ndarray) -> None:
-        """Overwrite the raw state (for tests and analysis); shape (N, NS), finite."""
-        self._state[:] = _batch(state, self.num_vehicles, (L.NS,), "state")
+    def set_state(self, state: np.ndarray, indices: Sequence[int] | np.ndarray | None = None) -> None:
+        """Overwrite the raw state of all vehicles, or of `indices`; shape (len, NS), finite."""
+        idx = self._indices(indices)
+        self._state[idx] = _batch(state, len(idx), (L.NS,), "state")
         self._truth = None
 
     @property

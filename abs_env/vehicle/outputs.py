@@ -22,7 +22,7 @@ def braking_slip(v_wheel: np.ndarray, omega: np.ndarray, radius: float | np.ndar
     return (v_wheel - rolling) / np.maximum(np.maximum(v_wheel, rolling), SLIP_SPEED_FLOOR)
 
 
-def public_truth(s, ds, wk, t, mu, p) -> dict[str, np.ndarray]:
+def public_truth(s, ds, wk, t, mu, surf, p) -> dict[str, np.ndarray]:
     """Named true signals for N vehicles from states s, derivatives ds and work rows wk."""
     c4 = lambda k: wk[:, k : k + 4].copy()  # noqa: E731 - per-corner block
     vwx, vwy = c4(L.K_VWX), c4(L.K_VWY)
@@ -50,5 +50,6 @@ def public_truth(s, ds, wk, t, mu, p) -> dict[str, np.ndarray]:
         "brake_torque_applied": c4(L.K_TAPP),
         "steer": s[:, L.DELTA : L.DELTA + 2].copy(),
         "mu": mu.copy(),
+        "surface": surf.copy(),
         "distance": s[:, L.ODO].copy(),
     }

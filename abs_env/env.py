@@ -1,0 +1,127 @@
+"""``ABSEnv``: the single Gymnasium environment ``abs_env/ABS-v0`` (SPEC §6)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from abs_env import observation as O
+from abs_env.core import TRUE_KEYS, ABSCore
+
+RENDER_MODES = ("rgb_array", "human")
+
+
+def action_space(action_mode: str) -> spaces.Space:
+    """torque: Box(-1, 1, (4,)) mapped to [0, T_max] per wheel; valve: dump/hold/build per wheel."""
+    if action_mode == "torque":
+        return spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
+    return spaces.MultiDiscrete([3, 3, 3, 3])
+
+
+def observation_space() -> spaces.Box:
+    return spaces.Box(-O.OBS_LIMIT, O.OBS_LIMIT, shape=(O.OBS_SIZE,), dtype=np.float32)
+
+
+def check_actions(actions: Any, action_mode: str, num: int) -> np.ndarray:
+    """Validate a batch of actions: (num, 4), finite; valve actions integers in {0, 1, 2}.
+
+    Torque actions outside [-1, 1] are clipped (documented); NaN or inf raise ValueError.
+    """
+    a = np.asarray(actions)
+    if a.shape not in ((num, 4),) + (((4,),) if num == 1 else ()):
+        raise ValueError(f"action must have shape {(num, 4) if num > 1 else (4,)}, got {a.shape}")
+    a = a.reshape(num, 4)
+    if action_mode == "torque":
+        a = a.astype(np.float64)
+        if not np.isfinite(a).all():
+            raise ValueError("action contains NaN or inf")
+        return a
+    if a.dtype.kind not in "iu" and not (np.isfinite(a).all() and (a == np.round(a)).all()):
+        raise ValueError("valve actions must be integers 0 (dump), 1 (hold) or 2 (build)")
+    a = a.astype(np.int64)
+    if ((a < 0) | (a > 2)).any():
+        raise ValueError("valve actions must be 0 (dump), 1 (hold) or 2 (build)")
+    return a
+
+
+def true_info(core: ABSCore, i: int | slice) -> dict[str, np.ndarray]:
+    return {k: np.array(core.truth[k][i]) for k in TRUE_KEYS}
+
+
+def estimate_info(core: ABSCore, i: int | slice) -> dict[str, Any]:
+    est = core.est
+    out = {k: np.array(v[i]) for k, v in est.items() if k != "std"}
+    out["std"] = {k: np.array(v[i]) for k, v in est["std"].items()}
+    return out
+
+
+class ABSEnv(gym.Env):
+    """Braking of one 16-DOF vehicle with noisy sensors and the square-root EKF in the loop.
+
+    Keyword arguments (YAML / ``--env-kwargs`` friendly):
+    scenario: a name of ``abs_env.scenarios.REGISTRY`` or a ``Scenario``; tire: sti, pac2002,
+    burckhardt, dugoff; obs_mode: estimated, measured, true; estimator: srekf (default, the
+    paper's filter with the velocity link), srekf_paper, ekf, ukf, wheel_speed; action_mode:
+    torque, valve; control_dt (s, 0.001-0.02, a multiple of physics_dt); physics_dt (s);
+    noise_scale (0-10); sensor_faults (dict of ``abs_env.sensors.SensorFaults`` fields);
+    reward_weights (dict: distance, lock, yaw, jerk); render_mode: rgb_array, human.
+    """
+
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 25}
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"unknown render_mode {render_mode!r}; valid: {', '.join(RENDER_MODES)}")
+        self.core = ABSCore(1, **kwargs)
+        self.render_mode = render_mode
+        self.action_space = action_space(self.core.action_mode)
+        self.observation_space = observation_space()
+        self._renderer = None
+        self._done = True
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self.core.reset(np.array([0]), [self.np_random])
+        self._done = False
+        if self.render_mode is not None:
+            self._renderer_for().clear()
+            self._renderer_for().record()
+        return self.core.obs[0].copy(), {"true": true_info(self.core, 0), "estimate": estimate_info(self.core, 0)}
+
+    def step(self, action):
+        if self._done:
+            raise RuntimeError("step() called on a finished episode: call reset() first")
+        a = check_actions(action, self.core.action_mode, 1)
+        reward, terminated, truncated, metrics = self.core.step(a, np.ones(1, dtype=bool))
+        info: dict[str, Any] = {"true": true_info(self.core, 0), "estimate": estimate_info(self.core, 0)}
+        if terminated[0] or truncated[0]:
+            self._done = True
+            episode = {k: float(v[0]) for k, v in metrics.items()}
+            info["episode_metrics"] = episode
+            info.update(episode)  # flat too, for Monitor(info_keywords=...)
+        if self.render_mode is not None:
+            self._renderer_for().record()
+            if self.render_mode == "human":
+                self.render()
+        return self.core.obs[0].copy(), float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
+
+    def render(self):
+        """rgb_array: an (540, 960, 3) uint8 frame; human: draws into a window; None without render_mode."""
+        if self.render_mode is None:
+            return None
+        return self._renderer_for().draw()
+
+    def _renderer_for(self):
+        if self._renderer is None:
+            from abs_env.render import Renderer
+
+            self._renderer = Renderer(self.core, human=self.render_mode == "human")
+        return self._renderer
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -1,0 +1,79 @@
+"""The estimator stage of the observation pipeline: names, construction, partial resets.
+
+Every estimator of the ``estimators`` package runs batched over the N environments with the
+paper car's data; the environment feeds it the measured brake torques, the measurements
+y = [ax, ay, r, ω×4] and the measured steering angle once per control step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+import estimators
+from estimators.base import STD0_MOTION
+from estimators.slip import slip
+
+ESTIMATORS = {
+    "srekf": (estimators.SquareRootEKF, "observable"),
+    "srekf_paper": (estimators.SquareRootEKF, "paper"),
+    "ekf": (estimators.FilterpyEKF, "observable"),
+    "ukf": (estimators.FilterpyUKF, "observable"),
+    "wheel_speed": (estimators.ReferenceVelocity, "observable"),
+}
+"""srekf: the paper's square-root EKF with the velocity link (default); srekf_paper: exactly the
+paper's measurements; ekf / ukf: filterpy baselines with the same model and tuning;
+wheel_speed: the industrial wheel-speed reference velocity (no covariance)."""
+
+
+class EstimatorStage:
+    """A batched estimator with the latest estimate of every environment, resettable per environment."""
+
+    def __init__(self, name: str, num_envs: int, dt: float) -> None:
+        cls, variant = ESTIMATORS[name]
+        self.name = name
+        self.estimator = cls(variant=variant, dt=dt, num_vehicles=num_envs)
+        self.has_covariance = name != "wheel_speed"
+        self.num_envs = num_envs
+        zeros, ones = np.zeros(num_envs), np.ones(num_envs)
+        self.current = {"vx": zeros.copy(), "vy": zeros.copy(), "r": zeros.copy(), "omega": np.zeros((num_envs, 4)),
+                        "Fx": np.zeros((num_envs, 4)), "Fyf": zeros.copy(), "Fyr": zeros.copy(),
+                        "slip": np.zeros((num_envs, 4)), "nis": zeros.copy(),
+                        "std": {k: ones.copy() for k in ("vx", "vy", "r", "Fyf", "Fyr")}}
+        self.current["std"].update(omega=np.ones((num_envs, 4)), Fx=np.ones((num_envs, 4)), slip=np.ones((num_envs, 4)))
+
+    def reset(self, indices: np.ndarray, vx0: np.ndarray, omega0: np.ndarray) -> None:
+        """Restart the estimates of `indices` from free rolling at vx0 (m/s) with wheel speeds omega0 (rad/s)."""
+        if len(indices) == self.num_envs and (np.sort(indices) == np.arange(self.num_envs)).all():
+            order = np.argsort(indices)
+            self.estimator.reset(vx0=vx0[order], omega0=omega0[order])
+        else:
+            self.estimator.reset(vx0=vx0, omega0=omega0, indices=indices)
+        c = self.current
+        c["vx"][indices], c["vy"][indices], c["r"][indices] = vx0, 0.0, 0.0
+        c["omega"][indices] = omega0
+        c["Fx"][indices], c["Fyf"][indices], c["Fyr"][indices], c["nis"][indices] = 0.0, 0.0, 0.0, 0.0
+        p = self.estimator.params
+        c["slip"][indices] = slip(vx0, 0.0, 0.0, omega0, np.zeros(len(indices)), p)
+        std = np.concatenate([STD0_MOTION, self.estimator.force_std])  # the estimators' default prior
+        for key, value in (("vx", std[0]), ("vy", std[1]), ("r", std[2]), ("omega", std[3:7]), ("Fx", std[7:11]),
+                           ("Fyf", std[11]), ("Fyr", std[12])):
+            c["std"][key][indices] = value
+        c["std"]["slip"][indices] = std[0] / np.maximum(vx0, p.slip_v_min)[:, None]
+
+    def step(self, brake_torque: np.ndarray, y: np.ndarray, steer: np.ndarray) -> dict:
+        """One estimator period for every environment; returns the estimate dict (public signs)."""
+        out = self.estimator.step(brake_torque, y, steer)
+        c = self.current
+        for key in ("vx", "vy", "r", "omega", "Fx", "Fyf", "Fyr", "slip"):
+            c[key][:] = out[key]
+        if self.has_covariance:
+            c["nis"][:] = out["nis"]
+            for key in c["std"]:
+                c["std"][key][:] = out["std"][key]
+        return c
+
+
+def make_estimator(name: str, num_envs: int, dt: float) -> EstimatorStage:
+    if name not in ESTIMATORS:
+        raise ValueError(f"unknown estimator {name!r}; valid: {', '.join(ESTIMATORS)}")
+    return EstimatorStage(name, num_envs, dt)

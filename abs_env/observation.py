@@ -1,0 +1,72 @@
+"""The flat, normalised observation vector (SPEC §6) and :func:`decode_obs`.
+
+Layout (float32, 30 entries): six per-wheel blocks of four (fl, fr, rl, rr), then six
+global entries. Each value is its physical quantity divided by the scale below (nominal
+constants of the paper car, independent of payload), then clipped to ±OBS_LIMIT.
+
+| index | name | physical quantity (estimated mode) | unit | scale |
+|---|---|---|---|---|
+| 0–3 | slip | braking slip from the estimator | - | 1 |
+| 4–7 | Fx | estimated longitudinal tire force (> 0 retarding) | N | m g / 4 = 3191 N |
+| 8–11 | wheel_speed | wheel circumferential speed R ω | m/s | 30 m/s |
+| 12–15 | wheel_accel | wheel circumferential acceleration R dω/dt | m/s² | g |
+| 16–19 | torque | brake torque (pressure sensor) | N m | 2500 N m |
+| 20–23 | demand | driver's brake demand | N m | 2500 N m |
+| 24 | vx | longitudinal speed | m/s | 30 m/s |
+| 25 | vy | lateral speed | m/s | 5 m/s |
+| 26 | r | yaw rate | rad/s | 1 rad/s |
+| 27 | ax | longitudinal acceleration (sensor) | m/s² | g |
+| 28 | ay | lateral acceleration (sensor) | m/s² | g |
+| 29 | steer | road-wheel steering angle (sensor) | rad | 0.5 rad |
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from abs_env.vehicle.params import GRAVITY, VehicleParams
+
+_P = VehicleParams.paper_sedan()
+WHEEL_FIELDS = ("slip", "Fx", "wheel_speed", "wheel_accel", "torque", "demand")
+GLOBAL_FIELDS = ("vx", "vy", "r", "ax", "ay", "steer")
+SCALES = {
+    "slip": 1.0,
+    "Fx": _P.mass * GRAVITY / 4.0,
+    "wheel_speed": 30.0,
+    "wheel_accel": GRAVITY,
+    "torque": _P.brake_max_front,
+    "demand": _P.brake_max_front,
+    "vx": 30.0,
+    "vy": 5.0,
+    "r": 1.0,
+    "ax": GRAVITY,
+    "ay": GRAVITY,
+    "steer": 0.5,
+}
+OBS_SIZE = 4 * len(WHEEL_FIELDS) + len(GLOBAL_FIELDS)
+OBS_LIMIT = 10.0
+"""Normalised values are clipped to [-OBS_LIMIT, OBS_LIMIT] (documented; only reached by faults)."""
+
+SLICES: dict[str, slice | int] = {name: slice(4 * k, 4 * k + 4) for k, name in enumerate(WHEEL_FIELDS)}
+SLICES.update({name: 4 * len(WHEEL_FIELDS) + k for k, name in enumerate(GLOBAL_FIELDS)})
+_SCALE_VECTOR = np.concatenate([np.full(4, SCALES[n]) for n in WHEEL_FIELDS] + [[SCALES[n] for n in GLOBAL_FIELDS]])
+
+
+def encode(values: dict[str, np.ndarray], out: np.ndarray) -> np.ndarray:
+    """Write physical `values` ((N, 4) per wheel, (N,) global) into the (N, OBS_SIZE) float32 `out`."""
+    for name in WHEEL_FIELDS:
+        out[:, SLICES[name]] = values[name]
+    for name in GLOBAL_FIELDS:
+        out[:, SLICES[name]] = values[name]
+    np.divide(out, _SCALE_VECTOR.astype(np.float32), out=out)
+    np.clip(out, -OBS_LIMIT, OBS_LIMIT, out=out)
+    return out
+
+
+def decode_obs(obs: np.ndarray) -> dict[str, np.ndarray]:
+    """Named physical values (SI units) of an observation (OBS_SIZE,) or a batch (N, OBS_SIZE)."""
+    obs = np.asarray(obs, dtype=np.float64)
+    if obs.shape[-1] != OBS_SIZE:
+        raise ValueError(f"obs must have {OBS_SIZE} entries in its last axis, got shape {obs.shape}")
+    physical = obs * _SCALE_VECTOR
+    return {name: physical[..., SLICES[name]] for name in (*WHEEL_FIELDS, *GLOBAL_FIELDS)}

@@ -1,0 +1,178 @@
+"""Noisy production-car sensors (SPEC §4), batched over N vehicles.
+
+Channels, in the order of :data:`CHANNELS`: longitudinal and lateral acceleration (m/s², in
+the road plane, as a levelled IMU reports them), yaw rate (rad/s), four wheel speeds (rad/s),
+road-wheel steering angle (rad) and four brake torques (N m, from brake pressure).
+Every vehicle draws from its own random generator, so a batch of N equals N single vehicles
+with the same seeds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+CHANNELS = ("ax", "ay", "r", "omega_fl", "omega_fr", "omega_rl", "omega_rr", "steer",
+            "brake_fl", "brake_fr", "brake_rl", "brake_rr")
+NC = len(CHANNELS)
+AX, AY, YAW_RATE, OMEGA, STEER, BRAKE = 0, 1, 2, 3, 7, 8
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Noise model of each sensor; every standard deviation is multiplied by the noise scale."""
+
+    wheel_speed_sigma: float = 0.1  # rad/s, additive Gaussian
+    wheel_speed_quantum: float = 0.01  # rad/s, quantisation step of the wheel-speed signal
+    accel_sigma: float = 0.05  # m/s², additive Gaussian on ax and ay
+    accel_bias_sigma: float = 0.02  # m/s², constant bias per episode
+    yaw_rate_sigma: float = 0.005  # rad/s
+    yaw_rate_bias_sigma: float = 0.002  # rad/s, constant bias per episode
+    steer_quantum: float = 0.001  # rad, quantisation of the steering angle
+    brake_relative_sigma: float = 0.01  # proportional noise of the brake torque (1 %)
+    brake_sigma: float = 5.0  # N m, additive noise of the brake torque
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
+                raise ValueError(f"SensorConfig.{f.name} must be a finite number >= 0, got {v!r}")
+
+    def noise_sigma(self) -> np.ndarray:
+        """White-noise standard deviation per channel (steering is only quantised; brakes see brake_sigma)."""
+        s = np.zeros(NC)
+        s[AX] = s[AY] = self.accel_sigma
+        s[YAW_RATE] = self.yaw_rate_sigma
+        s[OMEGA : OMEGA + 4] = self.wheel_speed_sigma
+        s[BRAKE : BRAKE + 4] = self.brake_sigma
+        return s
+
+    def bias_sigma(self) -> np.ndarray:
+        s = np.zeros(NC)
+        s[AX] = s[AY] = self.accel_bias_sigma
+        s[YAW_RATE] = self.yaw_rate_bias_sigma
+        return s
+
+
+@dataclass(frozen=True)
+class SensorFaults:
+    """Optional faults, applied per channel and sample.
+
+    dropout: probability that a sample is lost (the last value is held);
+    spike: probability of an outlier of ``spike_size`` noise standard deviations;
+    stuck: channel names frozen at their value from ``stuck_time`` (s) on;
+    latency: 0 or 1 control steps of transport delay on every channel.
+    """
+
+    dropout: float = 0.0
+    spike: float = 0.0
+    spike_size: float = 20.0
+    stuck: tuple[str, ...] = ()
+    stuck_time: float = 0.0
+    latency: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("dropout", "spike"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and 0.0 <= v <= 1.0):
+                raise ValueError(f"SensorFaults.{name} must be a probability in [0, 1], got {v!r}")
+        if not (isinstance(self.spike_size, (int, float)) and self.spike_size >= 0):
+            raise ValueError(f"SensorFaults.spike_size must be >= 0, got {self.spike_size!r}")
+        unknown = [c for c in self.stuck if c not in CHANNELS]
+        if unknown:
+            raise ValueError(f"SensorFaults.stuck: unknown channels {unknown}; valid: {', '.join(CHANNELS)}")
+        if self.latency not in (0, 1):
+            raise ValueError(f"SensorFaults.latency must be 0 or 1 control steps, got {self.latency!r}")
+        if not (isinstance(self.stuck_time, (int, float)) and self.stuck_time >= 0):
+            raise ValueError(f"SensorFaults.stuck_time must be >= 0 s, got {self.stuck_time!r}")
+
+    @classmethod
+    def from_dict(cls, value: "SensorFaults | dict | None") -> "SensorFaults":
+        if value is None:
+            return cls()
+        if isinstance(value, SensorFaults):
+            return value
+        if not isinstance(value, dict):
+            raise ValueError(f"sensor_faults must be a dict or SensorFaults, got {type(value).__name__}")
+        valid = {f.name for f in fields(cls)}
+        unknown = sorted(set(value) - valid)
+        if unknown:
+            raise ValueError(f"sensor_faults: unknown keys {unknown}; valid: {', '.join(sorted(valid))}")
+        value = dict(value)
+        if "stuck" in value:
+            value["stuck"] = tuple(value["stuck"])
+        return cls(**value)
+
+
+class Sensors:
+    """Measurements of N vehicles from their truth, with per-episode biases and optional faults."""
+
+    def __init__(self, num_vehicles: int, config: SensorConfig | None = None, faults: SensorFaults | None = None):
+        self.config = config or SensorConfig()
+        self.faults = faults or SensorFaults()
+        n = num_vehicles
+        self.num_vehicles = n
+        self._sigma = self.config.noise_sigma()
+        self._bias_sigma = self.config.bias_sigma()
+        self._stuck = np.array([c in self.faults.stuck for c in CHANNELS])
+        self._rngs: list[np.random.Generator] = [np.random.default_rng(i) for i in range(n)]
+        self._scale = np.ones(n)
+        self._bias = np.zeros((n, NC))
+        self._last = np.zeros((n, NC))
+        self._delayed = np.zeros((n, NC))
+        self._fresh = np.ones(n, dtype=bool)
+        self._random_faults = self.faults.dropout > 0 or self.faults.spike > 0
+
+    def reset(self, rngs: list[np.random.Generator], indices: np.ndarray, noise_scale: np.ndarray) -> None:
+        """Start new episodes for `indices`: their generators, noise scales and fresh biases."""
+        for j, i in enumerate(indices):
+            self._rngs[i] = rngs[j]
+            self._scale[i] = noise_scale[j]
+            self._bias[i] = self._bias_sigma * noise_scale[j] * rngs[j].standard_normal(NC)
+        self._fresh[indices] = True
+
+    def measure(self, truth: dict[str, np.ndarray], indices: np.ndarray | None = None) -> np.ndarray:
+        """(len(indices), NC) measurements of the current truth of vehicles `indices` (default all).
+
+        Only the measured vehicles draw from their generators.
+        """
+        idx = np.arange(self.num_vehicles) if indices is None else np.asarray(indices)
+        m = len(idx)
+        true = np.empty((m, NC))
+        true[:, AX] = truth["ax"][idx]
+        true[:, AY] = truth["ay"][idx]
+        true[:, YAW_RATE] = truth["r"][idx]
+        true[:, OMEGA : OMEGA + 4] = truth["omega"][idx]
+        true[:, STEER] = truth["steer"][idx].mean(axis=1)
+        true[:, BRAKE : BRAKE + 4] = truth["brake_torque"][idx]
+        noise = np.empty((m, NC + 4))  # 12 channel noises + 4 proportional brake noises
+        uniform = np.empty((m, 2 * NC))  # spike and dropout draws
+        for j, i in enumerate(idx):
+            rng = self._rngs[i]
+            noise[j] = rng.standard_normal(NC + 4)
+            if self._random_faults:
+                uniform[j] = rng.random(2 * NC)
+        c, f = self.config, self.faults
+        scale = self._scale[idx, None]
+        y = true + self._bias[idx] + noise[:, :NC] * self._sigma * scale
+        y[:, BRAKE:] += true[:, BRAKE:] * c.brake_relative_sigma * scale * noise[:, NC:]
+        if c.wheel_speed_quantum > 0:
+            y[:, OMEGA : OMEGA + 4] = np.round(y[:, OMEGA : OMEGA + 4] / c.wheel_speed_quantum) * c.wheel_speed_quantum
+        if c.steer_quantum > 0:
+            y[:, STEER] = np.round(true[:, STEER] / c.steer_quantum) * c.steer_quantum
+        held = ~self._fresh[idx, None]
+        last = self._last[idx]
+        if f.spike > 0:
+            y += (uniform[:, :NC] < f.spike) * np.sign(noise[:, :NC]) * f.spike_size * self._sigma * scale
+        if f.dropout > 0:
+            y = np.where((uniform[:, NC:] < f.dropout) & held, last, y)
+        if f.stuck:
+            y = np.where((truth["t"][idx] >= f.stuck_time)[:, None] & self._stuck & held, last, y)
+        self._last[idx] = y
+        if f.latency:
+            delayed = np.where(held, self._delayed[idx], y)  # first sample of an episode: no history yet
+            self._delayed[idx] = y
+            y = delayed
+        self._fresh[idx] = False
+        return y
