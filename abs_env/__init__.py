@@ -19,3 +19,12 @@ if ENV_ID not in _gym.registry:
     )
 
 __all__ = ["ENV_ID", "decode_obs"]
+
+
+def __getattr__(name: str):
+    """Load the optional submodules on first use (``abs_env.sb3`` imports stable-baselines3 and torch)."""
+    if name in ("sb3", "scenarios", "vehicle", "road", "tires"):
+        import importlib
+
+        return importlib.import_module(f"abs_env.{name}")
+    raise AttributeError(f"module 'abs_env' has no attribute {name!r}")
