@@ -1,4 +1,4 @@
-"""Performance benchmarks: ``python -m abs_env.bench plant`` (or ``abs-env bench plant``).
+"""Performance benchmarks: ``python -m abs_env.bench plant|env`` (or ``abs-env bench plant|env``).
 
 Timings are medians over repeated runs on a warm (compiled) kernel; the machine is shared,
 so compare numbers from one run only.
@@ -69,7 +69,69 @@ def format_plant(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-TARGETS = ("plant",)
+FIRST_STEP = (
+    "import time; t0 = time.perf_counter(); import numpy as np, gymnasium as gym, abs_env; "
+    "env = gym.make('abs_env/ABS-v0'); env.reset(seed=0); env.step(np.zeros(4, dtype=np.float32)); "
+    "print(time.perf_counter() - t0)"
+)
+
+
+def _env_rate(env, steps: int, repeats: int, vector: bool) -> float:
+    """Median steps (or env-steps) per second of random actions, resetting finished episodes."""
+    space = env.action_space
+    space.seed(0)
+    actions = [space.sample() for _ in range(64)]
+    env.reset(seed=0)
+    n = env.num_envs if vector else 1
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for k in range(steps):
+            out = env.step(actions[k % 64])
+            if not vector and (out[2] or out[3]):
+                env.reset()
+        rates.append(steps * n / (time.perf_counter() - t0))
+    return float(np.median(rates))
+
+
+def bench_env(repeats: int = 5, vector_envs: int = 1024, sync_envs: int = 16) -> list[dict]:
+    """Throughput of gym.make, the native vector env and SyncVectorEnv, and first-step latency."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    import gymnasium as gym
+
+    import abs_env
+
+    rows = []
+    single = gym.make(abs_env.ENV_ID)
+    _env_rate(single, 50, 1, vector=False)  # compile
+    rows.append({"what": "gym.make env, full step with SR-EKF", "value": _env_rate(single, 2000, repeats, False), "unit": "steps/s"})
+    native = gym.make_vec(abs_env.ENV_ID, num_envs=vector_envs)
+    _env_rate(native, 5, 1, vector=True)
+    native_rate = _env_rate(native, 40, repeats, vector=True)
+    rows.append({"what": f"native vector env, N = {vector_envs}", "value": native_rate, "unit": "env-steps/s"})
+    sync = gym.make_vec(abs_env.ENV_ID, num_envs=sync_envs, vectorization_mode="sync")
+    sync_rate = _env_rate(sync, 200, repeats, vector=True)
+    rows.append({"what": f"SyncVectorEnv over gym.make envs, N = {sync_envs}", "value": sync_rate, "unit": "env-steps/s"})
+    rows.append({"what": "native / SyncVectorEnv", "value": native_rate / sync_rate, "unit": "x"})
+    for label, env in (("warm", {}), ("cold", {"NUMBA_CACHE_DIR": tempfile.mkdtemp()})):
+        out = subprocess.run([sys.executable, "-c", FIRST_STEP], capture_output=True, text=True, check=True,
+                             env={**os.environ, **env})
+        rows.append({"what": f"first step in a fresh process, JIT cache {label}", "value": float(out.stdout.split()[-1]), "unit": "s"})
+    return rows
+
+
+def format_env(rows: list[dict]) -> str:
+    lines = [f"Environment (numba {numba.__version__}, {numba.get_num_threads()} threads; medians)", "",
+             "| what | value | unit |", "|---|---:|---|"]
+    lines += [f"| {r['what']} | {r['value']:.4g} | {r['unit']} |" for r in rows]
+    return "\n".join(lines)
+
+
+TARGETS = ("plant", "env")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -81,6 +143,8 @@ def main(argv: list[str] | None = None) -> None:
         parser.error("--repeats must be >= 1")
     if args.target == "plant":
         print(format_plant(bench_plant(repeats=args.repeats)))
+    elif args.target == "env":
+        print(format_env(bench_env(repeats=args.repeats)))
 
 
 if __name__ == "__main__":

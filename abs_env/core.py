@@ -8,11 +8,13 @@ unless ``obs_mode="true"``.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Union
 
 import numpy as np
 
+from abs_env import core_kernels as K
 from abs_env import observation as O
 from abs_env.estimation import ESTIMATORS, make_estimator
 from abs_env.metrics import STOP_SPEED, ideal_distance
@@ -21,7 +23,6 @@ from abs_env.sensors import AX, AY, BRAKE, NC, OMEGA, STEER, YAW_RATE, SensorCon
 from abs_env.tires import TIRE_MODELS
 from abs_env.vehicle import GRAVITY, Vehicle, VehicleParams
 from abs_env.vehicle import layout as L
-from abs_env.vehicle.outputs import braking_slip
 from abs_env.vehicle.trim import steady_turn
 
 OBS_MODES = ("estimated", "measured", "true")
@@ -34,7 +35,8 @@ TRUE_KEYS = ("t", "x", "y", "psi", "vx", "vy", "r", "ax", "ay", "omega", "slip",
 METRIC_KEYS = ("stopped", "stopping_distance", "ideal_distance", "efficiency", "slip_rmse", "lock_time", "max_yaw_rate_error",
                "lateral_deviation", "heading_change", "vx_rmse", "vy_rmse", "r_rmse", "slip_est_rmse", "Fx_rmse",
                "Fyf_rmse", "Fyr_rmse", "duration", "nis_mean", "nees_mean")
-_EST_ERRORS = ("vx", "vy", "r", "slip", "Fx", "Fyf", "Fyr")
+EST_ERROR_KEYS = ("vx_rmse", "vy_rmse", "r_rmse", "slip_est_rmse", "Fx_rmse", "Fyf_rmse", "Fyr_rmse")
+Y_CHANNELS = [AX, AY, YAW_RATE, *range(OMEGA, OMEGA + 4)]  # the estimator's y = [ax, ay, r, ω×4]
 
 
 @dataclass(frozen=True)
@@ -67,6 +69,12 @@ class RewardWeights:
             if isinstance(v, bool) or not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
                 raise ValueError(f"reward_weights[{k!r}] must be a finite number >= 0, got {v!r}")
         return cls(**value)
+
+
+@functools.lru_cache(maxsize=1024)
+def _peak_slip(tire, load: float, mu: float, surface: int) -> float:
+    """Braking slip (< 0, ISO) of the tire's peak friction: cached, the search is numeric."""
+    return float(tire.peak(load, mu, surface)[0])
 
 
 def _choice(name: str, value, valid) -> None:
@@ -121,17 +129,20 @@ class ABSCore:
         fz = self.base_params.static_wheel_loads
         _, c_alpha = self.car.tire.stiffness(fz, 1.0, 0)
         self._mean_load = float(fz.mean())
-        self._slip_cache: dict[float, float] = {}
+        self._rule_peak_slip = np.zeros((n, 1))  # (N, rules): peak slip of each rule's surface
         self._understeer = fz[:2].sum() / (2 * c_alpha[0]) - fz[2:].sum() / (2 * c_alpha[2])  # rad per g
 
         self.obs = np.zeros((n, O.OBS_SIZE), dtype=np.float32)
         self.scenarios: list = [None] * n
         self.meas = np.zeros((n, NC))
-        self.est: dict[str, np.ndarray] = {}
-        self.truth: dict[str, np.ndarray] = {}
-        self._action = np.zeros((n, 4))
+        self.est: dict[str, np.ndarray] = self.estimator.current
+        self.truth: dict[str, np.ndarray] = self.car.truth
+        self._mode = {"estimated": K.MODE_ESTIMATED, "measured": K.MODE_MEASURED, "true": K.MODE_TRUE}[obs_mode]
+        self._action = np.zeros((n, 4))  # normalised action of the last step
+        self._normalised = np.zeros((n, 4))
         self._command = np.zeros((n, 4))
-        self._demand = np.zeros((n, 4))
+        self._demand = np.zeros((n, 4))  # driver demand at the current time, N m
+        self._steer = np.zeros(n)  # driver (or trim) steering at the current time, rad
         self._brake_max = np.tile(self.base_params.brake_max, (n, 1))
         self._brake_prof = np.zeros((n, 7))  # level x4, ramp, start, release (vectorised BrakeDemand)
         self._steer_prof = np.zeros((n, 3))  # initial, angle, start (vectorised SteerProfile)
@@ -139,30 +150,25 @@ class ABSCore:
         self._passthrough = np.zeros(n, dtype=bool)
         self._steer_hold = np.full(n, np.nan)
         self._prev_wheel = np.zeros((n, 4))  # wheel circumferential speed of the observed source, m/s
+        self._wheel_scratch = np.zeros(4)
         self._prev_dist = np.zeros(n)
         self._prev_vx = np.zeros(n)
-        ep = ("steps", "max_steps")
-        self._steps, self._max_steps = (np.zeros(n, dtype=np.int64) for _ in ep)
-        self._acc = {k: np.zeros(n) for k in ("onset", "stop", "ideal", "speed0", "heading0", "radius",
-                                             "slip_sq", "slip_n", "lock_time", "yaw_err", "lateral",
-                                             "est_n", "nis", "nees")}
-        self._est_sq = np.zeros((n, len(_EST_ERRORS)))
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._max_steps = np.zeros(n, dtype=np.int64)
+        self._acc = np.zeros((n, K.NA))
+        self._reward = np.zeros(n)
+        self._terminated = np.zeros(n, dtype=bool)
+        self._truncated = np.zeros(n, dtype=bool)
 
     # ------------------------------------------------------------------ driver
-    def _driver(self, t: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Driver brake demand (len, 4) N m and steering (len,) rad at times t (len,) for envs idx."""
-        bp, sp = self._brake_prof[idx], self._steer_prof[idx]
-        ramp = np.where(bp[:, 4] > 0, np.clip((t - bp[:, 5]) / np.maximum(bp[:, 4], 1e-12), 0, 1), 1.0)
-        on = (t >= bp[:, 5]) & (t < bp[:, 6])
-        demand = bp[:, :4] * (ramp * on)[:, None]
-        steer = np.where(t >= sp[:, 2], sp[:, 1], sp[:, 0])
-        for j in np.flatnonzero(self._custom[idx]):
-            i = idx[j]
+    def _driver(self, t: np.ndarray) -> None:
+        """Driver brake demand and steering of every env at times t (N,)."""
+        K.driver_inputs(t, self._brake_prof, self._steer_prof, self._steer_hold, self._demand, self._steer)
+        for i in np.flatnonzero(self._custom):
             s = self.scenarios[i]
-            demand[j] = s.brake_torque(float(t[j]), self._brake_max[i])
-            steer[j] = s.steer_angle(float(t[j]))
-        hold = self._steer_hold[idx]
-        return demand, np.where(np.isnan(hold), steer, hold)
+            self._demand[i] = s.brake_torque(float(t[i]), self._brake_max[i])
+            if np.isnan(self._steer_hold[i]):
+                self._steer[i] = s.steer_angle(float(t[i]))
 
     def _set_profiles(self, i: int, s: Scenario) -> None:
         self._passthrough[i] = s.passthrough
@@ -185,30 +191,32 @@ class ABSCore:
         headings = np.array([s.heading for s in scen])
         self.car.reset(speed=speeds, road=[s.friction_map for s in scen], heading=headings, params=params, indices=idx)
         acc = self._acc
+        acc[idx] = 0.0
+        acc[idx, K.A_ONSET] = np.nan
+        acc[idx, K.A_STOP] = np.nan
+        acc[idx, K.A_SPEED0] = speeds
+        acc[idx, K.A_HEADING0] = headings
+        acc[idx, K.A_RADIUS] = np.inf
         for j, i in enumerate(idx):
             s = scen[j]
             self.scenarios[i] = s
             self._brake_max[i] = params[j].brake_max
             self._steer_hold[i] = np.nan
-            acc["radius"][i] = np.inf
             if s.turn_radius is not None:
                 state, hold = steady_turn(params[j], self.tire_name, s.speed, s.turn_radius, s.friction_map.base)
                 state = state.copy()
                 state[L.YAW] = s.heading
                 self.car.set_state(state[None, :], indices=[i])
                 self._steer_hold[i] = hold
-                acc["radius"][i] = s.turn_radius
-            acc["ideal"][i] = ideal_distance(s.friction_map, self.car.tire, params[j], s.speed, s.heading)
+                acc[i, K.A_RADIUS] = s.turn_radius
+            acc[i, K.A_IDEAL] = ideal_distance(s.friction_map, self.car.tire, params[j], s.speed, s.heading)
+            rows = s.friction_map.to_array()
+            if len(rows) > self._rule_peak_slip.shape[1]:
+                self._rule_peak_slip = np.pad(self._rule_peak_slip, ((0, 0), (0, len(rows) - self._rule_peak_slip.shape[1])))
+            self._rule_peak_slip[i, : len(rows)] = [-_peak_slip(self.car.tire, self._mean_load, row[6], int(row[5])) for row in rows]
             self._set_profiles(i, s)
         self._steps[idx] = 0
         self._max_steps[idx] = [max(1, int(round(s.duration / self.control_dt))) for s in scen]
-        for k in ("slip_sq", "slip_n", "lock_time", "yaw_err", "lateral", "est_n", "nis", "nees"):
-            acc[k][idx] = 0.0
-        acc["onset"][idx] = np.nan
-        acc["stop"][idx] = np.nan
-        acc["speed0"][idx] = speeds
-        acc["heading0"][idx] = headings
-        self._est_sq[idx] = 0.0
         self._action[idx] = 0.0
         self._command[idx] = 0.0
         self.sensors.reset(rngs, idx, np.array([s.noise_scale for s in scen]) * self.noise_scale)
@@ -217,169 +225,79 @@ class ABSCore:
         self.meas[idx] = self.sensors.measure(truth, idx)
         wheel = self.meas[idx, OMEGA : OMEGA + 4]
         self.estimator.reset(idx, vx0=wheel.mean(axis=1) * self.base_params.wheel_radius, omega0=wheel)
-        self.est = self.estimator.current
-        self._demand[idx], _ = self._driver(np.zeros(len(idx)), idx)
+        self._driver(truth["t"])
         self._prev_dist[idx] = truth["distance"][idx]
         self._prev_vx[idx] = truth["vx"][idx]
-        self._observe(truth, idx, first=True)
+        self._observe(idx, first=True)
 
     # ------------------------------------------------------------------ step
     def step(self, action: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
         """Advance every environment one control step; `active` marks those whose results count
         (the others are about to be reset and consume no randomness).
 
-        Returns rewards (N,), terminated (N,), truncated (N,) and per-env episode metrics
-        (dict of (N,) arrays, NaN where no episode ended)."""
-        n = self.num_envs
-        idx_all = np.arange(n)
-        t0 = self.car.truth["t"]
+        Returns rewards (N,), terminated (N,), truncated (N,) and the episode metrics of the
+        environments whose episode ended (dict of (N,) arrays, 0 elsewhere; empty if none ended).
+        """
         if self.action_mode == "torque":
-            command = 0.5 * (np.clip(action, -1.0, 1.0) + 1.0) * self._brake_max
-            normalised = np.clip(action, -1.0, 1.0)
+            np.clip(action, -1.0, 1.0, out=self._normalised)
+            command = 0.5 * (self._normalised + 1.0) * self._brake_max
         else:
             command = np.clip(self._command + VALVE_RATES[action] * self.control_dt, 0.0, self._brake_max)
-            normalised = command / self._brake_max
+            np.divide(command, self._brake_max, out=self._normalised)
         self._command = np.where(self._passthrough[:, None], self._demand, np.minimum(command, self._demand))
-        _, steer = self._driver(t0, idx_all)
-        self.car.step(self._command, steer, self.substeps)
+        self.car.step(self._command, self._steer, self.substeps)
         truth = self.car.truth
+        self.truth = truth
         idx = np.flatnonzero(active)
         self.meas[idx] = self.sensors.measure(truth, idx)
         m = self.meas
-        self.est = self.estimator.step(m[:, BRAKE : BRAKE + 4], m[:, [AX, AY, YAW_RATE, *range(OMEGA, OMEGA + 4)]], m[:, STEER])
-        self._demand, steer_now = self._driver(truth["t"], idx_all)
-        self._observe(truth, idx_all, first=False)
-
-        # reward from truth
-        w = self.weights
-        acc = self._acc
-        dist = truth["distance"]
-        braking = (self._demand > 0).any(axis=1) | ~np.isnan(acc["onset"])
-        acc["onset"] = np.where(np.isnan(acc["onset"]) & braking, self._prev_dist, acc["onset"])
-        moved = np.where(braking, dist - self._prev_dist, 0.0)
-        fast = truth["vx"] > LOCK_SPEED
-        locked = ((truth["slip"] > LOCK_SLIP) & fast[:, None]).sum(axis=1)
-        yaw_err = np.abs(truth["r"] - self._intended_yaw_rate(truth["vx"], steer_now))
-        jerk = ((normalised - self._action) ** 2).sum(axis=1)
-        reward = (-w.distance * moved / acc["ideal"] - w.lock * locked * self.control_dt
-                  - w.yaw * yaw_err * self.control_dt - w.jerk * jerk)
-        self._action = normalised
-
-        # episode bookkeeping
-        self._steps += 1
-        vx = truth["vx"]
-        stopped = vx < STOP_SPEED
-        cross = stopped & np.isnan(acc["stop"])
-        frac = np.clip((self._prev_vx - STOP_SPEED) / np.maximum(self._prev_vx - vx, 1e-12), 0.0, 1.0)
-        acc["stop"] = np.where(cross, self._prev_dist + frac * (dist - self._prev_dist) - np.nan_to_num(acc["onset"]), acc["stop"])
-        self._accumulate(truth, fast, locked, yaw_err)
-        self._prev_dist, self._prev_vx = dist.copy(), vx.copy()
-        terminated = stopped
-        truncated = ~terminated & (self._steps >= self._max_steps)
-        self.truth = truth
-        return reward, terminated, truncated, self._metrics(terminated | truncated)
-
-    def _intended_yaw_rate(self, vx: np.ndarray, steer: np.ndarray) -> np.ndarray:
-        """The driver's intent: the linear bicycle model's steady yaw rate for the steering, rad/s."""
-        p = self.base_params
-        return vx * steer / (p.wheelbase + self._understeer * vx**2 / GRAVITY)
+        self.est = self.estimator.step(m[:, BRAKE : BRAKE + 4], m[:, Y_CHANNELS], m[:, STEER])
+        self._driver(truth["t"])
+        self._observe(np.arange(self.num_envs), first=False)
+        e, std, w, p = self.est, self.est["std"], self.weights, self.base_params
+        K.reward_and_bookkeeping(
+            self._acc, self._reward, self._terminated, self._truncated, self._steps, self._max_steps,
+            self._prev_dist, self._prev_vx, self._normalised, self._action, self._demand, self._steer,
+            w.distance, w.lock, w.yaw, w.jerk, self.control_dt, p.wheelbase, self._understeer, GRAVITY,
+            LOCK_SLIP, LOCK_SPEED, STOP_SPEED, self.estimator.has_covariance, self._rule_peak_slip, truth["rule"],
+            truth["vx"], truth["vy"], truth["r"], truth["slip"], truth["Fx"], truth["Fy"], truth["distance"],
+            truth["x"], truth["y"], truth["psi"], e["vx"], e["vy"], e["r"], e["slip"], e["Fx"], e["Fyf"], e["Fyr"],
+            e["nis"], std["vx"], std["vy"], std["r"], std["Fx"],
+        )
+        done = self._terminated | self._truncated
+        metrics = self._metrics(done) if done.any() else {}
+        return self._reward.copy(), self._terminated.copy(), self._truncated.copy(), metrics
 
     # ------------------------------------------------------------------ observation
-    def _observe(self, truth: dict, idx: np.ndarray, first: bool) -> None:
-        p = self.base_params
-        m, est = self.meas[idx], {k: v[idx] for k, v in self.est.items() if k != "std"}
-        if self.obs_mode == "true":
-            wheel = truth["omega"][idx] * p.wheel_radius
-            values = {"slip": truth["slip"][idx], "Fx": truth["Fx"][idx], "torque": truth["brake_torque"][idx],
-                      "vx": truth["vx"][idx], "vy": truth["vy"][idx], "r": truth["r"][idx],
-                      "ax": truth["ax"][idx], "ay": truth["ay"][idx], "steer": truth["steer"][idx].mean(axis=1)}
-        else:
-            measured = m[:, OMEGA : OMEGA + 4] * p.wheel_radius
-            values = {"torque": m[:, BRAKE : BRAKE + 4], "ax": m[:, AX], "ay": m[:, AY], "steer": m[:, STEER]}
-            if self.obs_mode == "estimated":
-                wheel = est["omega"] * p.wheel_radius
-                values.update(slip=est["slip"], Fx=est["Fx"], vx=est["vx"], vy=est["vy"], r=est["r"])
-            else:  # raw sensors: reference speed = fastest wheel, force from the wheel's torque balance
-                wheel = measured
-                v_ref = measured.max(axis=1)
-                accel = (measured - self._prev_wheel[idx]) / self.control_dt if not first else np.zeros_like(measured)
-                values.update(slip=braking_slip(v_ref[:, None], measured / p.wheel_radius, p.wheel_radius),
-                              Fx=(values["torque"] + p.wheel_inertia * accel / p.wheel_radius) / p.wheel_radius,
-                              vx=v_ref, vy=np.zeros(len(idx)), r=m[:, YAW_RATE])
-        values["wheel_speed"] = wheel
-        values["wheel_accel"] = np.zeros_like(wheel) if first else (wheel - self._prev_wheel[idx]) / self.control_dt
-        values["demand"] = self._demand[idx]
-        self._prev_wheel[idx] = wheel
-        out = np.empty((len(idx), O.OBS_SIZE), dtype=np.float32)
-        self.obs[idx] = O.encode(values, out)
+    def _observe(self, rows: np.ndarray, first: bool) -> None:
+        t, e, p = self.truth, self.est, self.base_params
+        K.observe(self._mode, first, rows, self.obs, self._prev_wheel, self._wheel_scratch, self.control_dt,
+                  p.wheel_radius, p.wheel_inertia, t["slip"], t["Fx"], t["omega"], t["brake_torque"], t["vx"], t["vy"],
+                  t["r"], t["ax"], t["ay"], t["steer"], self.meas, e["slip"], e["Fx"], e["omega"], e["vx"], e["vy"],
+                  e["r"], self._demand)
 
     # ------------------------------------------------------------------ metrics
-    def _accumulate(self, truth: dict, fast: np.ndarray, locked: np.ndarray, yaw_err: np.ndarray) -> None:
-        acc = self._acc
-        dt = self.control_dt
-        counting = fast & ~np.isnan(acc["onset"])
-        target = self._peak_slip(truth)
-        acc["slip_sq"] += np.where(counting, ((truth["slip"] - target) ** 2).sum(axis=1), 0.0)
-        acc["slip_n"] += np.where(counting, 4, 0)
-        acc["lock_time"] += np.where(locked > 0, dt, 0.0)
-        acc["yaw_err"] = np.maximum(acc["yaw_err"], yaw_err)
-        acc["lateral"] = np.maximum(acc["lateral"], self._lateral_offset(truth))
-        est = self.est
-        err = np.stack([est["vx"] - truth["vx"], est["vy"] - truth["vy"], est["r"] - truth["r"],
-                        np.sqrt(((est["slip"] - truth["slip"]) ** 2).mean(axis=1)),
-                        np.sqrt(((est["Fx"] - truth["Fx"]) ** 2).mean(axis=1)),
-                        est["Fyf"] - truth["Fy"][:, :2].sum(axis=1), est["Fyr"] - truth["Fy"][:, 2:].sum(axis=1)], axis=1)
-        self._est_sq += err**2
-        acc["est_n"] += 1
-        if not self.estimator.has_covariance:
-            return
-        acc["nis"] += est["nis"]
-        std = est["std"]
-        acc["nees"] += ((est["vx"] - truth["vx"]) / std["vx"]) ** 2 + ((est["vy"] - truth["vy"]) / std["vy"]) ** 2 \
-            + ((est["r"] - truth["r"]) / std["r"]) ** 2 + (((est["Fx"] - truth["Fx"]) / std["Fx"]) ** 2).sum(axis=1)
-
-    def _peak_slip(self, truth: dict) -> np.ndarray:
-        """Each wheel's peak-friction braking slip (> 0) on its current surface, tire at mean static load."""
-        keys = truth["mu"] * 16.0 + truth["surface"]  # surface index < 16: one key per (mu, shape) pair
-        unique, inverse = np.unique(keys, return_inverse=True)
-        for key in unique:
-            if key not in self._slip_cache:
-                surf = int(round(key % 16.0))
-                mu = (key - surf) / 16.0
-                self._slip_cache[key] = -float(self.car.tire.peak(self._mean_load, mu, surf)[0])
-        return np.array([self._slip_cache[k] for k in unique])[inverse].reshape(keys.shape)
-
-    def _lateral_offset(self, truth: dict) -> np.ndarray:
-        """Distance from the reference path: the initial heading line, or the initial circle."""
-        acc = self._acc
-        psi0, radius = acc["heading0"], acc["radius"]
-        x, y = truth["x"], truth["y"]
-        straight = -np.sin(psi0) * x + np.cos(psi0) * y
-        rad = np.where(np.isinf(radius), 1.0, radius)
-        cx, cy = -rad * np.sin(psi0), rad * np.cos(psi0)
-        circle = np.hypot(x - cx, y - cy) - np.abs(rad)
-        return np.abs(np.where(np.isinf(radius), straight, circle))
-
     def _metrics(self, done: np.ndarray) -> dict[str, np.ndarray]:
-        acc = self._acc
-        n_est = np.maximum(acc["est_n"], 1)
-        rms = np.sqrt(self._est_sq / n_est[:, None])
-        stopped = ~np.isnan(acc["stop"])
-        travelled = self._prev_dist - np.nan_to_num(acc["onset"])
-        stop = np.where(stopped, acc["stop"], travelled)
+        a = self._acc
+        n_est = np.maximum(a[:, K.A_EST_N], 1.0)
+        rms = np.sqrt(a[:, K.A_EST_SQ : K.A_EST_SQ + 7] / n_est[:, None])
+        stopped = ~np.isnan(a[:, K.A_STOP])
+        onset = np.where(np.isnan(a[:, K.A_ONSET]), self._prev_dist, a[:, K.A_ONSET])
+        stop = np.where(stopped, a[:, K.A_STOP], self._prev_dist - onset)
+        ideal = a[:, K.A_IDEAL]
         out = {
             "stopped": stopped.astype(float),
             "stopping_distance": stop,
-            "ideal_distance": acc["ideal"],
-            "efficiency": np.where(stopped, acc["ideal"] / np.maximum(stop, 1e-9), 0.0),
-            "slip_rmse": np.sqrt(acc["slip_sq"] / np.maximum(acc["slip_n"], 1)),
-            "lock_time": acc["lock_time"],
-            "max_yaw_rate_error": acc["yaw_err"],
-            "lateral_deviation": acc["lateral"],
-            "heading_change": np.abs(np.angle(np.exp(1j * (self.truth["psi"] - acc["heading0"])))),
-            **{f"{k}_rmse" if k != "slip" else "slip_est_rmse": rms[:, j] for j, k in enumerate(_EST_ERRORS)},
+            "ideal_distance": ideal,
+            "efficiency": np.where(stopped, ideal / np.maximum(stop, 1e-9), 0.0),
+            "slip_rmse": np.sqrt(a[:, K.A_SLIP_SQ] / np.maximum(a[:, K.A_SLIP_N], 1.0)),
+            "lock_time": a[:, K.A_LOCK].copy(),
+            "max_yaw_rate_error": a[:, K.A_YAW].copy(),
+            "lateral_deviation": a[:, K.A_LATERAL].copy(),
+            "heading_change": np.abs(np.angle(np.exp(1j * (self.truth["psi"] - a[:, K.A_HEADING0])))),
+            **{name: rms[:, j] for j, name in enumerate(EST_ERROR_KEYS)},
             "duration": self._steps * self.control_dt,
         }
         if self.estimator.has_covariance:
-            out.update(nis_mean=acc["nis"] / n_est, nees_mean=acc["nees"] / n_est)
+            out.update(nis_mean=a[:, K.A_NIS] / n_est, nees_mean=a[:, K.A_NEES] / n_est)
         return {k: np.where(done, v, 0.0) for k, v in out.items()}

@@ -11,7 +11,7 @@ import numpy as np
 
 import estimators
 from estimators.base import STD0_MOTION
-from estimators.slip import slip
+from estimators import slip
 
 ESTIMATORS = {
     "srekf": (estimators.SquareRootEKF, "observable"),

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 import numpy as np
+from numba import njit
 
 CHANNELS = ("ax", "ay", "r", "omega_fl", "omega_fr", "omega_rl", "omega_rr", "steer",
             "brake_fl", "brake_fr", "brake_rl", "brake_rr")
@@ -135,44 +136,57 @@ class Sensors:
     def measure(self, truth: dict[str, np.ndarray], indices: np.ndarray | None = None) -> np.ndarray:
         """(len(indices), NC) measurements of the current truth of vehicles `indices` (default all).
 
-        Only the measured vehicles draw from their generators.
+        Only the measured vehicles draw from their generators (one draw per vehicle and sample).
         """
-        idx = np.arange(self.num_vehicles) if indices is None else np.asarray(indices)
-        m = len(idx)
-        true = np.empty((m, NC))
-        true[:, AX] = truth["ax"][idx]
-        true[:, AY] = truth["ay"][idx]
-        true[:, YAW_RATE] = truth["r"][idx]
-        true[:, OMEGA : OMEGA + 4] = truth["omega"][idx]
-        true[:, STEER] = truth["steer"][idx].mean(axis=1)
-        true[:, BRAKE : BRAKE + 4] = truth["brake_torque"][idx]
-        noise = np.empty((m, NC + 4))  # 12 channel noises + 4 proportional brake noises
-        uniform = np.empty((m, 2 * NC))  # spike and dropout draws
+        idx = np.arange(self.num_vehicles) if indices is None else np.asarray(indices, dtype=np.int64)
+        width = NC + 4 + (2 * NC if self._random_faults else 0)  # channel noises, brake-proportional noises, faults
+        draws = np.empty((len(idx), width))
         for j, i in enumerate(idx):
             rng = self._rngs[i]
-            noise[j] = rng.standard_normal(NC + 4)
+            draws[j, : NC + 4] = rng.standard_normal(NC + 4)
             if self._random_faults:
-                uniform[j] = rng.random(2 * NC)
+                draws[j, NC + 4 :] = rng.random(2 * NC)
         c, f = self.config, self.faults
-        scale = self._scale[idx, None]
-        y = true + self._bias[idx] + noise[:, :NC] * self._sigma * scale
-        y[:, BRAKE:] += true[:, BRAKE:] * c.brake_relative_sigma * scale * noise[:, NC:]
-        if c.wheel_speed_quantum > 0:
-            y[:, OMEGA : OMEGA + 4] = np.round(y[:, OMEGA : OMEGA + 4] / c.wheel_speed_quantum) * c.wheel_speed_quantum
-        if c.steer_quantum > 0:
-            y[:, STEER] = np.round(true[:, STEER] / c.steer_quantum) * c.steer_quantum
-        held = ~self._fresh[idx, None]
-        last = self._last[idx]
-        if f.spike > 0:
-            y += (uniform[:, :NC] < f.spike) * np.sign(noise[:, :NC]) * f.spike_size * self._sigma * scale
-        if f.dropout > 0:
-            y = np.where((uniform[:, NC:] < f.dropout) & held, last, y)
-        if f.stuck:
-            y = np.where((truth["t"][idx] >= f.stuck_time)[:, None] & self._stuck & held, last, y)
-        self._last[idx] = y
-        if f.latency:
-            delayed = np.where(held, self._delayed[idx], y)  # first sample of an episode: no history yet
-            self._delayed[idx] = y
-            y = delayed
-        self._fresh[idx] = False
-        return y
+        out = np.empty((len(idx), NC))
+        _measure(idx, draws, truth["t"], truth["ax"], truth["ay"], truth["r"], truth["omega"], truth["steer"],
+                 truth["brake_torque"], self._bias, self._sigma, self._scale, self._fresh, self._last, self._delayed,
+                 self._stuck, c.brake_relative_sigma, c.wheel_speed_quantum, c.steer_quantum, f.spike, f.spike_size,
+                 f.dropout, f.stuck_time, f.latency, out)
+        return out
+
+
+@njit(cache=True)
+def _measure(idx, draws, t, ax, ay, yaw_rate, omega, steer, brake, bias, sigma, scale, fresh, last, delayed, stuck,
+             brake_rel, wheel_q, steer_q, spike_p, spike_size, dropout_p, stuck_time, latency, out):
+    """Noise, bias, quantisation and faults for vehicles idx; draws rows: NC + 4 normals (+ 2 NC uniforms)."""
+    true = np.empty(NC)
+    for j in range(idx.shape[0]):
+        n = idx[j]
+        d = draws[j]
+        true[AX], true[AY], true[YAW_RATE] = ax[n], ay[n], yaw_rate[n]
+        for i in range(4):
+            true[OMEGA + i] = omega[n, i]
+            true[BRAKE + i] = brake[n, i]
+        true[STEER] = 0.5 * (steer[n, 0] + steer[n, 1])
+        held = not fresh[n]
+        for k in range(NC):
+            y = true[k] + bias[n, k] + d[k] * sigma[k] * scale[n]
+            if BRAKE <= k < BRAKE + 4:
+                y += true[k] * brake_rel * scale[n] * d[NC + k - BRAKE]
+            if OMEGA <= k < OMEGA + 4 and wheel_q > 0:
+                y = np.round(y / wheel_q) * wheel_q
+            if k == STEER and steer_q > 0:
+                y = np.round(true[k] / steer_q) * steer_q
+            if spike_p > 0 and d[NC + 4 + k] < spike_p:
+                y += np.sign(d[k]) * spike_size * sigma[k] * scale[n]
+            if held and dropout_p > 0 and d[2 * NC + 4 + k] < dropout_p:
+                y = last[n, k]
+            if held and stuck[k] and t[n] >= stuck_time:
+                y = last[n, k]
+            last[n, k] = y
+            if latency:
+                out[j, k] = delayed[n, k] if held else y
+                delayed[n, k] = y
+            else:
+                out[j, k] = y
+        fresh[n] = False

@@ -9,22 +9,25 @@ dynamics, so it stays there without creep or chatter until a drive torque exceed
 
 import math
 
-import numpy as np
 from numba import njit, prange
 
-from abs_env.road import surface_under
+from abs_env.road import rule_under
 from abs_env.steering import wheel_angle_commands
 from abs_env.vehicle import layout as L
 from abs_env.vehicle.dynamics import rhs
 
 @njit(cache=True)
-def _road_under(s, t, rules, count, p, mu, surf):
+def _road_under(s, t, rules, count, p, mu, surf, rule):
+    """Rule index, surface shape and peak mu under each wheel centre."""
     c = math.cos(s[L.YAW])
     sn = math.sin(s[L.YAW])
     for i in range(4):
         x = s[L.X] + p[L.P_CX + i] * c - p[L.P_CY + i] * sn
         y = s[L.Y] + p[L.P_CX + i] * sn + p[L.P_CY + i] * c
-        surf[i], mu[i] = surface_under(rules, count, t, x, y)
+        k = rule_under(rules, count, t, x, y)
+        rule[i] = k
+        surf[i] = int(rules[k, 5])
+        mu[i] = rules[k, 6]
 
 
 @njit(cache=True)
@@ -46,11 +49,11 @@ def _hold_at_rest(s, drive, p):
 
 
 @njit(cache=True)
-def _advance_one(s, t, brake_cmd, steer, drive, rules, count, p, model, tp, dt, substeps, k, wk, mu, surf, steer_cmd):
+def _advance_one(s, t, brake_cmd, steer, drive, rules, count, p, model, tp, dt, substeps, k, wk, mu, surf, rule, steer_cmd):
     steer_cmd[0], steer_cmd[1] = wheel_angle_commands(steer, p[L.P_ACK], p[L.P_WB], p[L.P_CY])
     k1, k2, k3, k4, tmp = k[0], k[1], k[2], k[3], k[4]
     for _ in range(substeps):
-        _road_under(s, t, rules, count, p, mu, surf)
+        _road_under(s, t, rules, count, p, mu, surf, rule)
         rhs(s, k1, wk, brake_cmd, steer_cmd, drive, mu, surf, p, model, tp)
         for j in range(L.NS):
             tmp[j] = s[j] + 0.5 * dt * k1[j]
@@ -69,26 +72,26 @@ def _advance_one(s, t, brake_cmd, steer, drive, rules, count, p, model, tp, dt, 
 
 
 @njit(cache=True, parallel=True)
-def advance_batch(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, dt, substeps, K, WK, MU, SURF, SC):
+def advance_batch(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, dt, substeps, K, WK, MU, SURF, RULE, SC):
     """Advance every vehicle by `substeps` RK4 steps of dt seconds (threads over vehicles); p is (N, NP)."""
     for n in prange(S.shape[0]):
         T[n] = _advance_one(S[n], T[n], brake_cmd[n], steer[n], drive[n], rules[n], counts[n], p[n], model, tp,
-                            dt, substeps, K[:, n], WK[n], MU[n], SURF[n], SC[n])
+                            dt, substeps, K[:, n], WK[n], MU[n], SURF[n], RULE[n], SC[n])
 
 
 @njit(cache=True)
-def advance_serial(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, dt, substeps, K, WK, MU, SURF, SC):
+def advance_serial(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, dt, substeps, K, WK, MU, SURF, RULE, SC):
     """Same as :func:`advance_batch` on one thread (lower overhead for small batches)."""
     for n in range(S.shape[0]):
         T[n] = _advance_one(S[n], T[n], brake_cmd[n], steer[n], drive[n], rules[n], counts[n], p[n], model, tp,
-                            dt, substeps, K[:, n], WK[n], MU[n], SURF[n], SC[n])
+                            dt, substeps, K[:, n], WK[n], MU[n], SURF[n], RULE[n], SC[n])
 
 
 @njit(cache=True)
-def evaluate(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, DS, WK, MU, SURF, SC):
+def evaluate(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, DS, WK, MU, SURF, RULE, SC):
     """Derivatives and per-corner quantities (work rows) at the current state of every vehicle."""
     for n in range(S.shape[0]):
         pn = p[n]
         SC[n, 0], SC[n, 1] = wheel_angle_commands(steer[n], pn[L.P_ACK], pn[L.P_WB], pn[L.P_CY])
-        _road_under(S[n], T[n], rules[n], counts[n], pn, MU[n], SURF[n])
+        _road_under(S[n], T[n], rules[n], counts[n], pn, MU[n], SURF[n], RULE[n])
         rhs(S[n], DS[n], WK[n], brake_cmd[n], SC[n], drive[n], MU[n], SURF[n], pn, model, tp)

@@ -12,7 +12,7 @@ from abs_env.steering import wheel_angle_commands
 from abs_env.tires import get_tire
 from abs_env.vehicle import layout as L
 from abs_env.vehicle.integrator import advance_batch, advance_serial, evaluate
-from abs_env.vehicle.outputs import public_truth
+from abs_env.vehicle.outputs import NT, pack_truth, public_truth
 from abs_env.vehicle.params import GRAVITY, VehicleParams
 
 Road = Union[Surface, FrictionMap]
@@ -100,6 +100,7 @@ class Vehicle:
         self._deriv = np.zeros((n, L.NS))
         self._mu = np.zeros((n, 4))
         self._surf = np.zeros((n, 4), dtype=np.int64)
+        self._rule = np.zeros((n, 4), dtype=np.int64)
         self._steer_cmd = np.zeros((n, 2))
         self._brake_cmd = np.zeros((n, 4))
         self._steer = np.zeros(n)
@@ -201,7 +202,7 @@ class Vehicle:
         self._advance(
             self._state, self._time, self._brake_cmd, self._steer, self._drive, self._roads, self._road_counts,
             self._p, self.tire.model_id, self.tire.params, self.physics_dt, int(substeps),
-            self._k, self._work, self._mu, self._surf, self._steer_cmd,
+            self._k, self._work, self._mu, self._surf, self._rule, self._steer_cmd,
         )
         self._truth = None
 
@@ -216,7 +217,7 @@ class Vehicle:
         evaluate(
             self._state, self._time, self._brake_cmd, self._steer, self._drive, self._roads, self._road_counts,
             self._p, self.tire.model_id, self.tire.params, self._deriv, self._work, self._mu, self._surf,
-            self._steer_cmd,
+            self._rule, self._steer_cmd,
         )
 
     # ------------------------------------------------------------------ outputs
@@ -226,11 +227,14 @@ class Vehicle:
 
         Keys: t, x, y, psi, vx, vy, r, ax, ay, z, roll, pitch, omega, slip, slip_angle, Fx, Fy,
         Fz, brake_torque (actuator capacity), brake_torque_applied, steer (N, 2), mu, surface (shape
-        index of the surface under each wheel), distance.
+        index of the surface under each wheel), rule (index of the friction-map rule under each
+        wheel, 0 = base), distance.
         """
         if self._truth is None:
             self._refresh()
-            self._truth = public_truth(self._state, self._deriv, self._work, self._time, self._mu, self._surf, self._p)
+            packed = np.empty((self.num_vehicles, NT))
+            pack_truth(self._state, self._deriv, self._work, self._time, self._mu, self._surf, self._rule, self._p, packed)
+            self._truth = public_truth(packed)
         return self._truth
 
     @property

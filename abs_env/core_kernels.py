@@ -1,0 +1,166 @@
+"""Compiled per-step arithmetic of the environment core (driver inputs, observation, reward,
+episode bookkeeping): one loop over the environments instead of dozens of small array
+operations, so that a single environment and a batch of 1024 both step fast.
+
+Accumulator columns (``acc``): see the ``A_*`` constants.
+"""
+
+import math
+
+import numpy as np
+from numba import njit
+
+from abs_env import observation as O
+
+A_ONSET, A_STOP, A_IDEAL, A_SPEED0, A_HEADING0, A_RADIUS = 0, 1, 2, 3, 4, 5
+A_SLIP_SQ, A_SLIP_N, A_LOCK, A_YAW, A_LATERAL, A_EST_N, A_NIS, A_NEES = 6, 7, 8, 9, 10, 11, 12, 13
+A_EST_SQ = 14  # 14..20: vx, vy, r, slip, Fx, Fyf, Fyr squared errors
+NA = 21
+
+MODE_ESTIMATED, MODE_MEASURED, MODE_TRUE = 0, 1, 2
+_OBS_SCALE = np.concatenate([np.full(4, O.SCALES[n]) for n in O.WHEEL_FIELDS] + [[O.SCALES[n] for n in O.GLOBAL_FIELDS]])
+_S = O.SLICES
+SLIP0, FX0, WS0, WA0, TQ0, DM0 = (_S[k].start for k in O.WHEEL_FIELDS)
+VX, VY, YR, AXI, AYI, STI = (_S[k] for k in O.GLOBAL_FIELDS)
+
+
+@njit(cache=True)
+def driver_inputs(t, brake_prof, steer_prof, steer_hold, demand, steer):
+    """Driver brake demand (N, 4) N m and steering (N,) rad at times t from the parametric profiles.
+
+    brake_prof rows: level x4, ramp, start, release; steer_prof rows: initial, angle, start;
+    steer_hold: trimmed steering of circle starts (NaN when none).
+    """
+    for n in range(t.shape[0]):
+        bp = brake_prof[n]
+        on = bp[5] <= t[n] < bp[6]
+        frac = 1.0 if bp[4] <= 0.0 else min(max((t[n] - bp[5]) / bp[4], 0.0), 1.0)
+        for i in range(4):
+            demand[n, i] = bp[i] * frac if on else 0.0
+        sp = steer_prof[n]
+        steer[n] = sp[1] if t[n] >= sp[2] else sp[0]
+        if not math.isnan(steer_hold[n]):
+            steer[n] = steer_hold[n]
+
+
+@njit(cache=True)
+def observe(mode, first, rows, obs, wheel_prev, ws, dt, rw, iw,
+            t_slip, t_fx, t_omega, t_tb, t_vx, t_vy, t_r, t_ax, t_ay, t_steer,
+            meas, e_slip, e_fx, e_omega, e_vx, e_vy, e_r, demand):
+    """Normalised observation rows for envs `rows` (SPEC §6 layout, see ``observation.py``); ws: (4,) scratch."""
+    for n in rows:
+        o = obs[n]
+        if mode == MODE_TRUE:
+            for i in range(4):
+                ws[i] = t_omega[n, i] * rw
+                o[SLIP0 + i] = t_slip[n, i]
+                o[FX0 + i] = t_fx[n, i]
+                o[TQ0 + i] = t_tb[n, i]
+            o[VX], o[VY], o[YR], o[AXI], o[AYI] = t_vx[n], t_vy[n], t_r[n], t_ax[n], t_ay[n]
+            o[STI] = 0.5 * (t_steer[n, 0] + t_steer[n, 1])
+        else:
+            m = meas[n]
+            for i in range(4):
+                o[TQ0 + i] = m[8 + i]
+            o[AXI], o[AYI], o[STI] = m[0], m[1], m[7]
+            if mode == MODE_ESTIMATED:
+                for i in range(4):
+                    ws[i] = e_omega[n, i] * rw
+                    o[SLIP0 + i] = e_slip[n, i]
+                    o[FX0 + i] = e_fx[n, i]
+                o[VX], o[VY], o[YR] = e_vx[n], e_vy[n], e_r[n]
+            else:  # raw sensors: reference speed = fastest wheel; force from each wheel's torque balance
+                v_ref = 0.0
+                for i in range(4):
+                    ws[i] = m[3 + i] * rw
+                    v_ref = max(v_ref, ws[i])
+                for i in range(4):
+                    o[SLIP0 + i] = (v_ref - ws[i]) / max(v_ref, ws[i], 0.1)
+                    accel = 0.0 if first else (ws[i] - wheel_prev[n, i]) / dt
+                    o[FX0 + i] = (m[8 + i] + iw * accel / rw) / rw
+                o[VX], o[VY], o[YR] = v_ref, 0.0, m[2]
+        for i in range(4):
+            o[WS0 + i] = ws[i]
+            o[WA0 + i] = 0.0 if first else (ws[i] - wheel_prev[n, i]) / dt
+            o[DM0 + i] = demand[n, i]
+            wheel_prev[n, i] = ws[i]
+        for k in range(o.shape[0]):
+            o[k] = min(max(o[k] / _OBS_SCALE[k], -O.OBS_LIMIT), O.OBS_LIMIT)
+
+
+@njit(cache=True)
+def reward_and_bookkeeping(acc, reward, terminated, truncated, steps, max_steps, prev_dist, prev_vx, action, prev_action,
+                           demand, steer, w_dist, w_lock, w_yaw, w_jerk, dt, wheelbase, understeer, g,
+                           lock_slip, lock_speed, stop_speed, has_cov, peak_slip, rule,
+                           t_vx, t_vy, t_r, t_slip, t_fx, t_fy, t_dist, t_x, t_y, t_psi,
+                           e_vx, e_vy, e_r, e_slip, e_fx, e_fyf, e_fyr, e_nis, s_vx, s_vy, s_r, s_fx):
+    """Reward from truth, episode accumulators, termination (stop) and truncation (duration)."""
+    for n in range(t_vx.shape[0]):
+        a = acc[n]
+        vx = t_vx[n]
+        braking = not math.isnan(a[A_ONSET])
+        for i in range(4):
+            braking = braking or demand[n, i] > 0.0
+        if math.isnan(a[A_ONSET]) and braking:
+            a[A_ONSET] = prev_dist[n]
+        moved = t_dist[n] - prev_dist[n] if braking else 0.0
+        fast = vx > lock_speed
+        locked = 0
+        for i in range(4):
+            if fast and t_slip[n, i] > lock_slip:
+                locked += 1
+        intended = vx * steer[n] / (wheelbase + understeer * vx * vx / g)
+        yaw_err = abs(t_r[n] - intended)
+        jerk = 0.0
+        for i in range(4):
+            jerk += (action[n, i] - prev_action[n, i]) ** 2
+            prev_action[n, i] = action[n, i]
+        reward[n] = -w_dist * moved / a[A_IDEAL] - w_lock * locked * dt - w_yaw * yaw_err * dt - w_jerk * jerk
+
+        steps[n] += 1
+        stopped = vx < stop_speed
+        if stopped and math.isnan(a[A_STOP]):
+            frac = min(max((prev_vx[n] - stop_speed) / max(prev_vx[n] - vx, 1e-12), 0.0), 1.0)
+            onset = 0.0 if math.isnan(a[A_ONSET]) else a[A_ONSET]
+            a[A_STOP] = prev_dist[n] + frac * (t_dist[n] - prev_dist[n]) - onset
+        if fast and braking:
+            for i in range(4):
+                a[A_SLIP_SQ] += (t_slip[n, i] - peak_slip[n, rule[n, i]]) ** 2
+            a[A_SLIP_N] += 4.0
+        if locked > 0:
+            a[A_LOCK] += dt
+        a[A_YAW] = max(a[A_YAW], yaw_err)
+        a[A_LATERAL] = max(a[A_LATERAL], _path_offset(t_x[n], t_y[n], a[A_HEADING0], a[A_RADIUS]))
+        ds = 0.0
+        dfx = 0.0
+        for i in range(4):
+            ds += (e_slip[n, i] - t_slip[n, i]) ** 2
+            dfx += (e_fx[n, i] - t_fx[n, i]) ** 2
+        a[A_EST_SQ] += (e_vx[n] - vx) ** 2
+        a[A_EST_SQ + 1] += (e_vy[n] - t_vy[n]) ** 2
+        a[A_EST_SQ + 2] += (e_r[n] - t_r[n]) ** 2
+        a[A_EST_SQ + 3] += ds / 4.0
+        a[A_EST_SQ + 4] += dfx / 4.0
+        a[A_EST_SQ + 5] += (e_fyf[n] - t_fy[n, 0] - t_fy[n, 1]) ** 2
+        a[A_EST_SQ + 6] += (e_fyr[n] - t_fy[n, 2] - t_fy[n, 3]) ** 2
+        a[A_EST_N] += 1.0
+        if has_cov:
+            a[A_NIS] += e_nis[n]
+            nees = ((e_vx[n] - vx) / s_vx[n]) ** 2 + ((e_vy[n] - t_vy[n]) / s_vy[n]) ** 2 + ((e_r[n] - t_r[n]) / s_r[n]) ** 2
+            for i in range(4):
+                nees += ((e_fx[n, i] - t_fx[n, i]) / s_fx[n, i]) ** 2
+            a[A_NEES] += nees
+        prev_dist[n] = t_dist[n]
+        prev_vx[n] = vx
+        terminated[n] = stopped
+        truncated[n] = (not stopped) and steps[n] >= max_steps[n]
+
+
+@njit(cache=True, inline="always")
+def _path_offset(x, y, heading, radius):
+    """Distance from the reference path: the initial heading line, or the initial circle."""
+    if math.isinf(radius):
+        return abs(-math.sin(heading) * x + math.cos(heading) * y)
+    cx = -radius * math.sin(heading)
+    cy = radius * math.cos(heading)
+    return abs(math.hypot(x - cx, y - cy) - abs(radius))
