@@ -1,4 +1,4 @@
-"""The ``abs-env`` command line: ``paper``, ``bench``, ``validate``, ``params``, ``tires``."""
+"""The ``abs-env`` command line: ``paper``, ``bench``, ``validate``, ``params``, ``scenarios``, ``tires``."""
 
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ def main(argv: list[str] | None = None) -> None:
     sub.add_parser("bench", help="performance benchmarks (python -m abs_env.bench --help)", add_help=False)
     sub.add_parser("tires", help="peak mu, peak slip and stiffness per tire model and surface", add_help=False)
     sub.add_parser("params", help="the plant's parameter table (VehicleParams.paper_sedan)")
+    sub.add_parser("scenarios", help="the named scenarios with their descriptions and longest duration")
     sub.add_parser("validate", help="plant validation against analytic physics (table of numbers)", add_help=False)
     args, rest = parser.parse_known_args(argv)
     if args.command == "bench":
@@ -29,6 +30,12 @@ def main(argv: list[str] | None = None) -> None:
         print("| field | value | unit | meaning |\n|---|---:|---|---|")
         for name, value, unit, doc in VehicleParams.paper_sedan().describe():
             print(f"| `{name}` | {value:g} | {unit} | {doc} |")
+    elif args.command == "scenarios":
+        from abs_env.scenarios import REGISTRY, max_duration
+
+        print("| name | manoeuvre | longest episode |\n|---|---|---:|")
+        for name, scenario in REGISTRY.items():
+            print(f"| `{name}` | {scenario.description} | {max_duration(scenario):g} s |")
     elif args.command == "validate":
         from abs_env.validation import main as validate_main
 

@@ -43,11 +43,7 @@ class EstimatorStage:
 
     def reset(self, indices: np.ndarray, vx0: np.ndarray, omega0: np.ndarray) -> None:
         """Restart the estimates of `indices` from free rolling at vx0 (m/s) with wheel speeds omega0 (rad/s)."""
-        if len(indices) == self.num_envs and (np.sort(indices) == np.arange(self.num_envs)).all():
-            order = np.argsort(indices)
-            self.estimator.reset(vx0=vx0[order], omega0=omega0[order])
-        else:
-            self.estimator.reset(vx0=vx0, omega0=omega0, indices=indices)
+        self.estimator.reset(vx0=vx0, omega0=omega0, indices=indices)
         c = self.current
         c["vx"][indices], c["vy"][indices], c["r"][indices] = vx0, 0.0, 0.0
         c["omega"][indices] = omega0

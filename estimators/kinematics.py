@@ -1,0 +1,91 @@
+"""Wheel-centre speeds and longitudinal slip (PAPER.md eq. 1, 3–5).
+
+Signs: slip > 0 when braking (the wheel turns slower than the road under it), < 0 when
+driving. Wheel order fl, fr, rl, rr.
+
+``V cos α`` of eq. 3–4 is the wheel-centre velocity projected on the wheel heading,
+``Vc_fl = (vx - Tf r) cos δ + (vy + Lf r) sin δ`` and alike (front wheels steered by δ, rear
+not). The projection equals eq. 3–4 for forward motion and stays defined at any speed.
+
+Low-speed regularisation: eq. 5 braking ``1 - Rω/Vc`` and driving ``-1 + Vc/(Rω)`` are
+both ``(Vc - Rω) / max(Vc, Rω)``; the denominator is floored at ``v_min``
+(``EstimatorParams.slip_v_min``, 0.5 m/s) and the result clipped to [-1, 1]. Slip is then
+finite and continuous everywhere, exact above ``v_min`` and tends to 0 at standstill
+(where it is physically undefined).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .params import EstimatorParams
+
+
+@njit(cache=True)
+def wheel_heading_speeds(vx, vy, r, steer, Lf, Lr, Tf, Tr, out):
+    """Write ``Vc`` (m/s) of the four wheels into ``out``; returns the ``d Vc / d(vx, vy, r)`` factors.
+
+    Returns ``(c, s, kf)``: ``cos δ``, ``sin δ`` and ``Lf sin δ``; rows of the Jacobian are
+    ``fl (c, s, kf - Tf c)``, ``fr (c, s, kf + Tf c)``, ``rl (1, 0, -Tr)``, ``rr (1, 0, Tr)``.
+    """
+    c = np.cos(steer)
+    s = np.sin(steer)
+    lat_f = (vy + Lf * r) * s
+    out[0] = (vx - Tf * r) * c + lat_f
+    out[1] = (vx + Tf * r) * c + lat_f
+    out[2] = vx - Tr * r
+    out[3] = vx + Tr * r
+    return c, s, Lf * s
+
+
+@njit(cache=True)
+def slip_ratio(vc, r_omega, v_min):
+    """Regularised slip ``(Vc - Rω) / max(|Vc|, |Rω|, v_min)`` clipped to [-1, 1], with ``d/dVc`` and ``d/d(Rω)``."""
+    d = max(abs(vc), abs(r_omega), v_min)
+    s = (vc - r_omega) / d
+    if d == abs(vc) and d > v_min:
+        dvc, drw = r_omega / (vc * abs(vc)), -1.0 / d
+    elif d == abs(r_omega) and d > v_min:
+        dvc, drw = 1.0 / d, -vc / (r_omega * abs(r_omega))
+    else:
+        dvc, drw = 1.0 / d, -1.0 / d
+    if s > 1.0:
+        return 1.0, 0.0, 0.0
+    if s < -1.0:
+        return -1.0, 0.0, 0.0
+    return s, dvc, drw
+
+
+@njit(cache=True)
+def _slip_batch(vx, vy, r, omega, steer, prm, out):
+    vc = np.empty(4)
+    for v in range(vx.shape[0]):
+        wheel_heading_speeds(vx[v], vy[v], r[v], steer[v], prm[0], prm[1], prm[2], prm[3], vc)
+        for i in range(4):
+            out[v, i] = slip_ratio(vc[i], prm[4] * omega[v, i], prm[5])[0]
+
+
+def slip(vx, vy, r, omega, steer, params: EstimatorParams | None = None) -> np.ndarray:
+    """Longitudinal slip of the four wheels, > 0 braking.
+
+    Args:
+        vx, vy: (N,) body velocity at the CG [m/s] (x forward, y left).
+        r: (N,) yaw rate [rad/s], > 0 turning left. omega: (N, 4) wheel spins [rad/s].
+        steer: (N,) front road-wheel angle [rad], > 0 left.
+        params: geometry, radius and ``slip_v_min`` (defaults: the paper's car).
+
+    Returns:
+        (N, 4) slip in [-1, 1].
+    """
+    params = params or EstimatorParams()
+    vx, vy, r, steer = (np.atleast_1d(np.asarray(a, dtype=np.float64)) for a in (vx, vy, r, steer))
+    omega = np.atleast_2d(np.asarray(omega, dtype=np.float64))
+    N = omega.shape[0]
+    if omega.shape != (N, 4):
+        raise ValueError(f"omega must have shape (N, 4), got {omega.shape}")
+    vx, vy, r, steer = (np.ascontiguousarray(np.broadcast_to(a, (N,))) for a in (vx, vy, r, steer))
+    prm = np.array([params.Lf, params.Lr, params.Tf, params.Tr, params.Rw, params.slip_v_min])
+    out = np.empty((N, 4))
+    _slip_batch(vx, vy, r, omega, steer, prm, out)
+    return out

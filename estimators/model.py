@@ -1,0 +1,206 @@
+"""The estimator's model: 7-DOF vehicle + Gauss–Markov friction forces (PAPER.md §3–6).
+
+State (13): ``X = [vx, vy, r, ω_fl, ω_fr, ω_rl, ω_rr, Fx_fl, Fx_fr, Fx_rl, Fx_rr, Fyf, Fyr]``
+in the paper's signs (body frame at the CG, x forward, y left; ``Fx`` > 0 retarding,
+``Fy`` > 0 to the left; ``Fyf``/``Fyr`` axle sums with equal left/right shares).
+Input: brake torques ``Tb`` (4) [N m], > 0 braking. Known parameter: front steer δ [rad].
+
+Transition over one period ``T``, linearised about the current yaw-rate estimate ``r*``
+(§4) and Euler-discretised: ``X[k+1] = A X[k] + b + Bw w``, ``A = [[I + T Fx, T Fxz],
+[0, φ I]]``, ``b = T G Tb``. Measurements ``y = [ax, ay, r, ω_fl..ω_rr] = C X + Dv v``
+(``ax = dvx/dt - vy r``, ``ay = dvy/dt + vx r``), ``Bw`` and ``Dv`` diagonal.
+
+Velocity link (``observable`` variant, SPEC §5). With the paper's measurements nothing
+measured depends on vx or vy (observability rank 11 of 13, null space e_vx, e_vy). The
+``observable`` variant appends six pseudo-measurements of value known from the inputs:
+
+* per wheel, the linear-tire slip relation ``Fx = Cs (Vc - Rw ω) / Vc``, written
+  ``0 = Vc(vx, vy, r) - Rw ω - (V̄c / Cs) Fx + ε`` with the wheel-heading speed ``Vc`` of
+  :mod:`estimators.kinematics`, ``Cs = slip_stiffness * Fz_static`` and ``V̄c = max(|V̂c|, v_min)``
+  frozen at the current estimate (as ``r*`` is). Its std ``link_speed_std + V̄c *
+  (link_slip_std + link_slip_gain * max(|ŝ| - link_slip_range, 0) + link_force_gain * ρ²)``
+  is small in the linear tire range and grows with the estimated slip ``ŝ`` (current
+  velocity estimate, measured wheel speed; catches saturation on low friction) and with the
+  force utilisation ``ρ = |F̂x| / (μ_max Fz)`` (estimated from the wheel dynamics, independent
+  of the velocity estimate, so the gate cannot talk itself into a wrong speed), so that a
+  wheel near the friction peak or locked carries little speed information: free-rolling and
+  lightly braked wheels anchor the speed; under full ABS braking the filter falls back to
+  dead reckoning from ax with a bounded covariance.
+* per axle, the linear cornering relation ``Fyf = Cαf (δ - (vy + Lf r)/V̄x)``,
+  ``Fyr = -Cαr (vy - Lr r)/V̄x`` with ``Cα = cornering_stiffness * Fz_static(axle)``,
+  ``V̄x = max(v̂x, v_min)``; std ``Fz(axle) * (link_lat_std + link_lat_gain * ρ²)`` with
+  ``ρ = |F̂y| / (μ_max Fz(axle))`` the lateral force utilisation. This link makes vy
+  observable on straight roads as well.
+
+Both relations hold only near zero slip, which their state-dependent noise expresses.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .params import IDX, EstimatorParams
+from .kinematics import slip_ratio, wheel_heading_speeds
+
+N_STATE = 13
+N_MEAS = 7
+N_LINK = 6
+VARIANTS: dict[str, int] = {"paper": N_MEAS, "observable": N_MEAS + N_LINK}
+STATE_NAMES: tuple[str, ...] = (
+    "vx", "vy", "r", "omega_fl", "omega_fr", "omega_rl", "omega_rr",
+    "Fx_fl", "Fx_fr", "Fx_rl", "Fx_rr", "Fyf", "Fyr",
+)  # fmt: skip
+
+_m, _Iz, _Iw, _Rw = IDX["m"], IDX["Iz"], IDX["Iw"], IDX["Rw"]
+_Lf, _Lr, _Tf, _Tr = IDX["Lf"], IDX["Lr"], IDX["Tf"], IDX["Tr"]
+_dt, _phi, _Fzf, _Fzr = IDX["dt"], IDX["phi"], IDX["Fz_fl"], IDX["Fz_rl"]
+_mu, _fstd = IDX["mu_max"], IDX["force_std_fraction"]
+_sax, _say, _sr, _sw = IDX["sigma_ax"], IDX["sigma_ay"], IDX["sigma_r"], IDX["sigma_omega"]
+_qa, _qr, _qw = IDX["accel_noise"], IDX["yaw_accel_noise"], IDX["wheel_accel_noise"]
+_vmin, _cs, _ca = IDX["slip_v_min"], IDX["slip_stiffness"], IDX["cornering_stiffness"]
+_lv, _ls, _lg, _lrng = IDX["link_speed_std"], IDX["link_slip_std"], IDX["link_slip_gain"], IDX["link_slip_range"]
+_lf = IDX["link_force_gain"]
+_lat, _latg = IDX["link_lat_std"], IDX["link_lat_gain"]
+
+
+@njit(cache=True)
+def force_stds(prm, out):
+    """Stationary std of the six friction forces [N] into ``out``."""
+    k = prm[_fstd] * prm[_mu]
+    for i in range(4):
+        out[i] = k * (prm[_Fzf] if i < 2 else prm[_Fzr])
+    out[4] = 2.0 * k * prm[_Fzf]
+    out[5] = 2.0 * k * prm[_Fzr]
+
+
+@njit(cache=True)
+def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
+    """Fill ``A, b, Bw, C, Dv, y`` (zeroed here) of one vehicle for the step ``X[k] → X[k+1]``.
+
+    ``X`` is the current estimate (linearisation point), ``Tb`` (4) the brake torques
+    applied over the period [N m], ``y_meas`` (7) the measurements at ``k+1``, ``steer`` δ [rad],
+    ``prm`` the packed parameters, ``n_meas`` 7 (paper) or 13 (with the velocity link).
+    """
+    A[:] = 0.0
+    b[:] = 0.0
+    Bw[:] = 0.0
+    C[:] = 0.0
+    Dv[:] = 0.0
+    T, m, Iz, Iw, Rw = prm[_dt], prm[_m], prm[_Iz], prm[_Iw], prm[_Rw]
+    Lf, Lr, Tf, Tr = prm[_Lf], prm[_Lr], prm[_Tf], prm[_Tr]
+    c, s = np.cos(steer), np.sin(steer)
+    fx_vx = (-c / m, -c / m, -1.0 / m, -1.0 / m, -s / m, 0.0)
+    fx_vy = (-s / m, -s / m, 0.0, 0.0, c / m, 1.0 / m)
+    fx_r = ((-Lf * s + Tf * c) / Iz, (-Lf * s - Tf * c) / Iz, Tr / Iz, -Tr / Iz, Lf * c / Iz, -Lr / Iz)
+    for i in range(13):
+        A[i, i] = 1.0
+    A[0, 1] = T * X[2]
+    A[1, 0] = -T * X[2]
+    for j in range(6):
+        A[0, 7 + j] = T * fx_vx[j]
+        A[1, 7 + j] = T * fx_vy[j]
+        A[2, 7 + j] = T * fx_r[j]
+        A[7 + j, 7 + j] = prm[_phi]
+        C[0, 7 + j] = fx_vx[j]
+        C[1, 7 + j] = fx_vy[j]
+    for i in range(4):
+        A[3 + i, 7 + i] = T * Rw / Iw
+        b[3 + i] = -T * Tb[i] / Iw
+    sq = np.sqrt(T)
+    Bw[0, 0] = prm[_qa] * sq
+    Bw[1, 1] = prm[_qa] * sq
+    Bw[2, 2] = prm[_qr] * sq
+    fstd = np.empty(6)
+    force_stds(prm, fstd)
+    g = np.sqrt(1.0 - prm[_phi] * prm[_phi])
+    for i in range(4):
+        Bw[3 + i, 3 + i] = prm[_qw] * sq
+    for j in range(6):
+        Bw[7 + j, 7 + j] = fstd[j] * g
+    for i in range(5):
+        C[2 + i, 2 + i] = 1.0
+    Dv[0, 0], Dv[1, 1], Dv[2, 2] = prm[_sax], prm[_say], prm[_sr]
+    for i in range(7):
+        y[i] = y_meas[i]
+    for i in range(4):
+        Dv[3 + i, 3 + i] = prm[_sw]
+    if n_meas == 7:
+        return
+    vmin = prm[_vmin]
+    vc = np.empty(4, X.dtype)
+    c_, s_, kf = wheel_heading_speeds(X[0], X[1], X[2], steer, Lf, Lr, Tf, Tr, vc)
+    dr = (kf - Tf * c_, kf + Tf * c_, -Tr, Tr)
+    for i in range(4):
+        row = 7 + i
+        front = i < 2
+        C[row, 0] = c_ if front else 1.0
+        C[row, 1] = s_ if front else 0.0
+        C[row, 2] = dr[i]
+        C[row, 3 + i] = -Rw
+        vbar = max(abs(vc[i]), vmin)
+        Fz = prm[_Fzf] if front else prm[_Fzr]
+        C[row, 7 + i] = -vbar / (prm[_cs] * Fz)
+        s_hat = slip_ratio(vc[i], Rw * y_meas[3 + i], vmin)[0]
+        excess = max(abs(s_hat) - prm[_lrng], 0.0)
+        rho = abs(X[7 + i]) / (prm[_mu] * Fz)
+        Dv[row, row] = prm[_lv] + vbar * (prm[_ls] + prm[_lg] * excess + prm[_lf] * rho * rho)
+        y[row] = 0.0
+    vx_bar = max(X[0], vmin)
+    for j in range(2):
+        row = 11 + j
+        Fz = 2.0 * (prm[_Fzf] if j == 0 else prm[_Fzr])
+        Ca = prm[_ca] * Fz
+        C[row, 11 + j] = 1.0
+        C[row, 1] = Ca / vx_bar
+        C[row, 2] = (Lf if j == 0 else -Lr) * Ca / vx_bar
+        rho = abs(X[11 + j]) / (prm[_mu] * Fz)
+        Dv[row, row] = Fz * (prm[_lat] + prm[_latg] * rho * rho)
+        y[row] = Ca * steer if j == 0 else 0.0
+
+
+@njit(cache=True)
+def _build_batch(X, Tb, Y, steer, prm, n_meas, A, b, Bw, C, Dv, y):
+    for v in range(X.shape[0]):
+        build(X[v], Tb[v], Y[v], steer[v], prm, n_meas, A[v], b[v], Bw[v], C[v], Dv[v], y[v])
+
+
+def linear_model(X, brake_torque, y, steer, params: EstimatorParams | None = None, dt: float = 0.01,
+                 variant: str = "observable"):  # fmt: skip
+    """The step's matrices for a batch, as plain float64 arrays.
+
+    Args:
+        X: (N, 13) linearisation point (current estimate). brake_torque: (N, 4) [N m].
+        y: (N, 7) measurements at ``k+1``. steer: (N,) [rad]. variant: ``paper`` or ``observable``.
+
+    Returns:
+        ``(A, b, Bw, C, Dv, y_full)`` with shapes (N,13,13), (N,13), (N,13,13), (N,p,13),
+        (N,p,p), (N,p); ``p`` is 7 (paper) or 13 (observable: pseudo-measurement values
+        appended to ``y``).
+    """
+    if variant not in VARIANTS:
+        raise ValueError(f"variant must be one of {sorted(VARIANTS)}, got {variant!r}")
+    p = VARIANTS[variant]
+    X = np.ascontiguousarray(np.atleast_2d(X), dtype=np.float64)
+    N = X.shape[0]
+    Tb = np.ascontiguousarray(np.broadcast_to(brake_torque, (N, 4)), dtype=np.float64)
+    Y = np.ascontiguousarray(np.broadcast_to(y, (N, 7)), dtype=np.float64)
+    d = np.ascontiguousarray(np.broadcast_to(steer, (N,)), dtype=np.float64)
+    out = (np.empty((N, 13, 13)), np.empty((N, 13)), np.empty((N, 13, 13)), np.empty((N, p, 13)),
+           np.empty((N, p, p)), np.empty((N, p)))  # fmt: skip
+    _build_batch(X, Tb, Y, d, (params or EstimatorParams()).packed(dt), p, *out)
+    return out
+
+
+def observability_matrix(As, Cs) -> np.ndarray:
+    """Stacked observability matrix ``[C_0; C_1 A_0; C_2 A_1 A_0; …]`` of a time-varying system.
+
+    Args:
+        As: (K, n, n) transitions ``A_k`` (``X[k+1] = A_k X[k]``). Cs: (K, p, n) measurement matrices.
+    """
+    Phi = np.eye(As.shape[1])
+    blocks = []
+    for A, C in zip(As, Cs):
+        blocks.append(C @ Phi)
+        Phi = A @ Phi
+    return np.vstack(blocks)

@@ -1,0 +1,187 @@
+"""The paper's square-root EKF for velocity and tire-road friction forces, batched over vehicles."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from . import outputs
+from .linalg import carve, chunks_for, step_one, workspace_size
+from .base import INPUT_NAMES, BatchEstimator
+from .model import N_STATE, build
+from .params import IDX, EstimatorParams
+from .kinematics import slip_ratio, wheel_heading_speeds
+
+_Lf, _Lr, _Tf, _Tr, _Rw = IDX["Lf"], IDX["Lr"], IDX["Tf"], IDX["Tr"], IDX["Rw"]
+_vmin, _sw = IDX["slip_v_min"], IDX["sigma_omega"]
+
+
+@njit(cache=True)
+def _first_bad(Tb, Y, steer):
+    """0 when all inputs are finite, else 1 (brake_torque), 2 (y) or 3 (steer)."""
+    if not np.all(np.isfinite(Tb)):
+        return 1
+    if not np.all(np.isfinite(Y)):
+        return 2
+    if not np.all(np.isfinite(steer)):
+        return 3
+    return 0
+
+
+@njit(cache=True)
+def _report(X, S, ym, steer, prm, innovation, nis, out):
+    """Write the row of :mod:`estimators.outputs` for one vehicle after its update."""
+    n = X.shape[0]
+    for i in range(n):
+        out[outputs.X0 + i] = X[i]
+        s2 = 0.0
+        for j in range(i, n):
+            s2 += S[i, j] * S[i, j]
+        out[outputs.SX0 + i] = np.sqrt(s2)
+    vc = np.empty(4, X.dtype)
+    c, s, kf = wheel_heading_speeds(X[0], X[1], X[2], steer, prm[_Lf], prm[_Lr], prm[_Tf], prm[_Tr], vc)
+    grads = ((c, s, kf - prm[_Tf] * c), (c, s, kf + prm[_Tf] * c), (1.0, 0.0, -prm[_Tr]), (1.0, 0.0, prm[_Tr]))
+    for i in range(4):
+        g = grads[i]
+        lam, dvc, drw = slip_ratio(vc[i], prm[_Rw] * ym[3 + i], prm[_vmin])
+        var_vc = 0.0
+        for j in range(n):
+            t = 0.0
+            for k in range(min(j, 2) + 1):
+                t += g[k] * S[k, j]
+            var_vc += t * t
+        out[outputs.SLIP0 + i] = lam
+        out[outputs.SSLIP0 + i] = np.sqrt(dvc * dvc * var_vc + (drw * prm[_Rw] * prm[_sw]) ** 2)
+    out[outputs.NIS] = nis
+    for i in range(innovation.shape[0]):
+        out[outputs.INNOV0 + i] = innovation[i]
+
+
+@njit(cache=True)
+def scratch_size(p):
+    """Lengths ``(float, int)`` of one chunk's scratch for ``p`` measurements."""
+    nf, ni = workspace_size(N_STATE, p, N_STATE)
+    return nf + 2 * N_STATE * N_STATE + N_STATE + p * N_STATE + p * p + p, ni
+
+
+@njit(cache=True)
+def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
+    n = N_STATE
+    nf = workspace_size(n, p, n)[0]
+    ws = carve(buf, ibuf, n, p, n)
+    o = nf
+    A = buf[o:o + n * n].reshape((n, n))
+    Bw = buf[o + n * n:o + 2 * n * n].reshape((n, n))
+    o += 2 * n * n
+    b = buf[o:o + n]
+    C = buf[o + n:o + n + p * n].reshape((p, n))
+    o += n + p * n
+    Dv = buf[o:o + p * p].reshape((p, p))
+    y = buf[o + p * p:o + p * p + p]
+    for v in range(lo, hi):
+        build(X[v], Tb[v], Y[v], steer[v], prm, p, A, b, Bw, C, Dv, y)
+        nis = step_one(0, X[v], S[v], A, b, Bw, C, Dv, y, X[v], S[v], ws)
+        _report(X[v], S[v], Y[v], steer[v], prm, ws[6], nis, out[v])
+
+
+@njit(cache=True, parallel=True)
+def _run_parallel(X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
+    N = X.shape[0]
+    chunks = buf.shape[0]
+    for c in prange(chunks):
+        _run_range(c * N // chunks, (c + 1) * N // chunks, X, S, Tb, Y, steer, prm, p, out, buf[c], ibuf[c])
+
+
+@njit(cache=True)
+def _step_batch(X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
+    """Check the inputs (returns :func:`_first_bad`'s code, nothing updated if not 0), then step every vehicle."""
+    bad = _first_bad(Tb, Y, steer)
+    if bad:
+        return bad
+    if buf.shape[0] == 1:
+        _run_range(0, X.shape[0], X, S, Tb, Y, steer, prm, p, out, buf[0], ibuf[0])
+    else:
+        _run_parallel(X, S, Tb, Y, steer, prm, p, out, buf, ibuf)
+    return 0
+
+
+class SquareRootEKF(BatchEstimator):
+    """Square-root EKF of PAPER.md §3–7 (structured form), batched over ``num_vehicles``.
+
+    Args:
+        params, variant, dt, num_vehicles: see :class:`estimators.base.BatchEstimator`;
+            ``variant="observable"`` (default) adds the velocity link of
+            :mod:`estimators.model` so that all 13 states are observable, ``"paper"`` uses
+            exactly the paper's measurements (vx, vy are then dead-reckoned).
+        dtype: ``np.float64`` or ``np.float32``: the filter's arithmetic and stored factor
+            (outputs are float64).
+
+    Call :meth:`reset` to set the initial state, then :meth:`step` once per period. Batches of
+    at least ``estimators.linalg.PARALLEL_MIN_BATCH`` vehicles are split over threads.
+    """
+
+    def __init__(self, params: EstimatorParams | None = None, variant: str = "observable", dt: float = 0.01,
+                 num_vehicles: int = 1, dtype=np.float64):  # fmt: skip
+        super().__init__(params, variant, dt, num_vehicles)
+        try:
+            self.dtype = np.dtype(dtype)
+        except TypeError:
+            raise ValueError(f"dtype must be float32 or float64, got {dtype!r}") from None
+        if self.dtype not in (np.float32, np.float64):
+            raise ValueError(f"dtype must be float32 or float64, got {dtype!r}")
+        nf, ni = scratch_size(self.n_meas)
+        chunks = chunks_for(self.num_vehicles)
+        self._buf = np.zeros((chunks, nf), self.dtype)
+        self._ibuf = np.zeros((chunks, ni), np.int64)
+        self.reset()
+
+    def _set_prior(self, X: np.ndarray, std: np.ndarray, idx: np.ndarray) -> None:
+        if not hasattr(self, "_X"):
+            self._X = np.zeros((self.num_vehicles, N_STATE), dtype=self.dtype)
+            self._S = np.zeros((self.num_vehicles, N_STATE, N_STATE), dtype=self.dtype)
+        self._X[idx] = X
+        self._S[idx] = 0.0
+        diag = np.arange(N_STATE)
+        self._S[idx[:, None], diag, diag] = std
+
+    @property
+    def x(self) -> np.ndarray:
+        """(N, 13) current estimate (copy), state order of :data:`estimators.model.STATE_NAMES`."""
+        return self._X.copy()
+
+    @property
+    def S(self) -> np.ndarray:
+        """(N, 13, 13) upper-triangular covariance square roots (copy), ``P = S Sᵀ``."""
+        return self._S.copy()
+
+    @property
+    def P(self) -> np.ndarray:
+        """(N, 13, 13) covariance ``S Sᵀ`` (float64)."""
+        S = self._S.astype(np.float64)
+        return S @ S.transpose(0, 2, 1)
+
+    def step(self, brake_torque, y, steer) -> dict:
+        """Advance every vehicle by one period.
+
+        Args:
+            brake_torque: (N, 4) brake torques applied over the last period [N m], > 0 braking.
+            y: (N, 7) measurements at the new time: ax, ay [m/s^2], r [rad/s], wheel spins
+                fl, fr, rl, rr [rad/s].
+            steer: (N,) front road-wheel angle [rad], > 0 left.
+
+        Returns:
+            dict with ``vx, vy`` [m/s], ``r`` [rad/s], ``omega`` (N,4) [rad/s], ``Fx`` (N,4)
+            [N] (> 0 retarding), ``Fyf, Fyr`` [N] (> 0 left), ``slip`` (N,4) (> 0 braking;
+            from the estimated velocity and the measured wheel speeds), ``std`` (the same
+            keys: standard deviations), ``nis`` (N,) and ``innovation`` (N, p), the
+            measurement residual against the prediction (pseudo-measurements last).
+
+        Raises:
+            ValueError: an input of wrong shape or not finite (nothing is updated then).
+        """
+        Tb, Y, d = self._inputs(brake_torque, y, steer, check_finite=False)
+        out = np.empty((self.num_vehicles, outputs.width(self.n_meas)))
+        bad = _step_batch(self._X, self._S, Tb, Y, d, self._prm, self.n_meas, out, self._buf, self._ibuf)
+        if bad:
+            raise ValueError(f"{INPUT_NAMES[bad - 1]} contains NaN or infinite values")
+        return outputs.as_dicts(out)

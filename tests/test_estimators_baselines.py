@@ -1,0 +1,101 @@
+"""Baselines (filterpy EKF/UKF, reference velocity), the flop counter and the bench."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import estimators as E
+from estimators import bench, flops
+from estimators.base import STD0_MOTION
+
+FILTERS = (E.SquareRootEKF, E.FilterpyEKF, E.FilterpyUKF)
+
+
+def own_data(N=2, K=60, seed=5):
+    est = E.SquareRootEKF(variant="paper")
+    std0 = np.tile(np.concatenate([STD0_MOTION, est.force_std]) * 0.2, (N, 1))
+    mean = np.tile([20.0, 0, 0, 60.6, 60.6, 60.6, 60.6, 1500, 1500, 1000, 1000, 0, 0], (N, 1))
+    return E.simulate_model(mean, std0, K, np.full((N, 4), 500.0), np.zeros(N), seed=seed)
+
+
+@pytest.mark.filterwarnings("ignore::scipy.linalg.LinAlgWarning")
+def test_filters_agree_on_the_paper_model():
+    """Same model and tuning: on mildly nonlinear own-model data the three filters track alike.
+
+    The EKF/UKF differ from the SR-EKF only by the yaw-rate Jacobian columns (EKF) and the
+    unscented transform (UKF) of ``r vy``/``r vx``; the force estimates are set by the same
+    linear measurement model, so they agree to a small fraction of their std.
+    """
+    X, Y = own_data()
+    outs = {}
+    for cls in FILTERS:
+        est = cls(variant="paper", num_vehicles=2)
+        est.reset(vx0=20.0, omega0=60.6, Fx0=[1500, 1500, 1000, 1000])
+        for k in range(Y.shape[0]):
+            outs[cls] = est.step(np.full((2, 4), 500.0), Y[k], np.zeros(2))
+    ref = outs[E.SquareRootEKF]
+    for cls in FILTERS[1:]:
+        for key in ("Fx", "omega", "r", "Fyf", "Fyr"):
+            assert np.all(np.abs(outs[cls][key] - ref[key]) < 0.1 * ref["std"][key]), (cls, key)
+        assert np.allclose(outs[cls]["std"]["Fx"], ref["std"]["Fx"], rtol=0.05)
+
+
+@pytest.mark.parametrize("cls", [E.FilterpyEKF, E.FilterpyUKF, E.ReferenceVelocity])
+def test_baseline_interface(cls):
+    est = cls(num_vehicles=3)
+    est.reset(vx0=20.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        out = est.step(np.full((3, 4), 300.0), np.tile([-2.0, 0, 0, 59.0, 59.0, 59.0, 59.0], (3, 1)), np.zeros(3))
+    for key, shape in [("vx", (3,)), ("omega", (3, 4)), ("Fx", (3, 4)), ("Fyf", (3,)), ("slip", (3, 4))]:
+        assert out[key].shape == shape and out["std"][key].shape == shape and np.all(np.isfinite(out[key]))
+    with pytest.raises(ValueError, match="y contains NaN"):
+        est.step(np.zeros((3, 4)), np.full((3, 7), np.nan), np.zeros(3))
+    with pytest.raises(ValueError, match="brake_torque"):
+        est.step(np.zeros((3, 5)), np.zeros((3, 7)), np.zeros(3))
+
+
+def test_reference_velocity_follows_fastest_wheel_with_limited_slope():
+    est = E.ReferenceVelocity(num_vehicles=1)
+    est.reset(vx0=20.0)
+    rolling = est.step(np.zeros((1, 4)), [[0, 0, 0] + [19.9 / 0.33] * 4], 0.0)
+    assert rolling["vx"][0] == pytest.approx(19.9)
+    locked = [est.step(np.full((1, 4), 2000.0), [[-9.0, 0, 0, 0, 0, 0, 0]], 0.0)["vx"][0] for _ in range(10)]
+    np.testing.assert_allclose(np.diff(locked), -1.2 * 9.81 * 0.01)  # falls at mu_max g, not to the wheels
+    assert np.all(np.isnan(rolling["std"]["vx"]))
+
+
+def test_flop_counts():
+    """Literal form within 2 % of the paper's 38,569 (dense Householder, q = 13 noise columns);
+    structured at most the 25,000 target."""
+    literal = flops.count_sqrt_step("literal")
+    structured = flops.count_sqrt_step("structured")
+    assert abs(literal["total"] - flops.PAPER_FLOPS) < 0.02 * flops.PAPER_FLOPS
+    assert structured["total"] <= flops.STRUCTURED_TARGET
+    assert structured["sqrt"] == 26 and literal["sqrt"] == 33  # one per reflector: 13 + 13 and 20 + 13
+    table = flops.markdown(flops.table())
+    assert "38,569" in table and table.count("\n") == 7
+
+
+def test_flop_counter_runs_the_compiled_code_path():
+    """The uncompiled kernels used for counting give the compiled results."""
+    rng = np.random.default_rng(0)
+    n, p = 13, 7
+    args = [rng.standard_normal(n), np.eye(n), np.eye(n) + 0.01 * rng.standard_normal((n, n)),
+            rng.standard_normal(n), np.eye(n) * 0.1, rng.standard_normal((p, n)), np.eye(p), rng.standard_normal(p)]
+    for form, code in flops.linalg.FORMS.items():
+        x1, S1 = np.empty(n), np.empty((n, n))
+        nis = flops._KERNELS["step_one"](code, *[a.copy() for a in args], x1, S1, flops._KERNELS["workspace"](n, p, n, np.float64))
+        ref = E.sqrt_step(*args, form=form)
+        np.testing.assert_allclose(x1, ref[0], rtol=1e-12, atol=1e-12)
+        assert nis == pytest.approx(ref[2], rel=1e-12)
+
+
+@pytest.mark.filterwarnings("ignore::scipy.linalg.LinAlgWarning")
+def test_bench_runs_and_prints_a_table():
+    rows = bench.run(repeats=1)
+    assert {r["estimator"] for r in rows} == {"SquareRootEKF", "FilterpyEKF", "FilterpyUKF", "ReferenceVelocity"}
+    assert all(r["us_per_vehicle_step"] > 0 for r in rows)
+    table = bench.markdown(rows)
+    assert table.count("\n") == len(rows) + 1 and "≤ 15" in table and "≤ 3" in table
