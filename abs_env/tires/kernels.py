@@ -50,12 +50,12 @@ _GOLDEN_TOL = 1e-9
 
 # --- STI -----------------------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def _sti_c_alpha(tp: np.ndarray, fz: float) -> float:
     return max(tp[STI_CA0] + fz * (tp[STI_CA1] + fz * tp[STI_CA2]), tp[STI_CA_MIN])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def _sti_saturation(tp: np.ndarray, sigma: float) -> float:
     """f(sigma); sigma is capped at 1e50, where f = 1 to double precision."""
     c1, c2, c3, c4 = tp[STI_C1], tp[STI_C2], tp[STI_C3], tp[STI_C4]
@@ -64,7 +64,7 @@ def _sti_saturation(tp: np.ndarray, sigma: float) -> float:
     return num / (1.0 + sigma * (c4 + sigma * (c3 + sigma * c1)))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def sti_force(tp: np.ndarray, s: float, t: float, fz: float, mu: float) -> tuple[float, float]:
     """STI (|Fx|, |Fy|) in N; s braking slip in [0, 1], t = |tan alpha|."""
     c_alpha = _sti_c_alpha(tp, fz)
@@ -96,14 +96,14 @@ def sti_force(tp: np.ndarray, s: float, t: float, fz: float, mu: float) -> tuple
 
 # --- PAC2002 -------------------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def _mf_angle(b: float, e: float, x: float) -> float:
     """atan(b x - e (b x - atan(b x)))."""
     bx = b * x
     return math.atan(bx - e * (bx - math.atan(bx)))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def pac2002_force(tp: np.ndarray, s: float, t: float, fz: float, mu: float) -> tuple[float, float]:
     """PAC2002 (|Fx|, |Fy|) in N; s = |kappa| in [0, 1], t = |tan alpha|.
 
@@ -130,14 +130,14 @@ def pac2002_force(tp: np.ndarray, s: float, t: float, fz: float, mu: float) -> t
 
 # --- Burckhardt ----------------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def _bur_row(tp: np.ndarray, surface: int) -> int:
     """Start index of the coefficient row ``surface`` (clipped to the table)."""
     n_rows = (tp.shape[0] - BUR_ROW_START) // BUR_ROW_STRIDE
     return BUR_ROW_START + BUR_ROW_STRIDE * min(max(surface, 0), n_rows - 1)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def burckhardt_force(tp: np.ndarray, s: float, t: float, fz: float, mu: float, surface: int) -> tuple[float, float]:
     """Burckhardt (|Fx|, |Fy|) in N; s = |kappa| in [0, 1], t = |tan alpha|."""
     b = _bur_row(tp, surface)
@@ -152,7 +152,7 @@ def burckhardt_force(tp: np.ndarray, s: float, t: float, fz: float, mu: float, s
 
 # --- Dugoff --------------------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def dugoff_force(tp: np.ndarray, s: float, t: float, fz: float, mu: float) -> tuple[float, float]:
     """Dugoff (|Fx|, |Fy|) in N; s braking slip in [0, 1], t = |tan alpha|.
 
@@ -173,7 +173,7 @@ def dugoff_force(tp: np.ndarray, s: float, t: float, fz: float, mu: float) -> tu
 
 # --- dispatch ------------------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def tire_force(
     model: int, tp: np.ndarray, kappa: float, tan_alpha: float, fz: float, mu: float, surface: int
 ) -> tuple[float, float]:
@@ -203,7 +203,7 @@ def tire_force(
     return math.copysign(fx, kappa), math.copysign(fy, tan_alpha)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def tire_stiffness(model: int, tp: np.ndarray, fz: float, mu: float, surface: int) -> tuple[float, float]:
     """Initial slopes at zero slip: (C_kappa = dFx/dkappa [N per unit slip], C_alpha = dFy/dalpha [N/rad]).
 
@@ -227,7 +227,7 @@ def tire_stiffness(model: int, tp: np.ndarray, fz: float, mu: float, surface: in
 
 # --- batched helpers (Python API) ----------------------------------------------------------
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def forces_batch(
     model: int, tp: np.ndarray, kappa: np.ndarray, tan_alpha: np.ndarray, fz: np.ndarray,
     mu: np.ndarray, surface: np.ndarray,
@@ -241,7 +241,7 @@ def forces_batch(
     return fx, fy
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def stiffness_batch(
     model: int, tp: np.ndarray, fz: np.ndarray, mu: np.ndarray, surface: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -254,13 +254,13 @@ def stiffness_batch(
     return ck, ca
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def _braking_mu(model: int, tp: np.ndarray, s: float, fz: float, mu: float, surface: int) -> float:
     """|Fx|/fz in pure braking at braking slip s."""
     return -tire_force(model, tp, -s, 0.0, fz, mu, surface)[0] / fz
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def _peak_one(model: int, tp: np.ndarray, fz: float, mu: float, surface: int) -> tuple[float, float]:
     """(s_peak, mu_peak) of |Fx|/fz over braking slip s in [0, 1] at alpha = 0.
 
@@ -297,7 +297,7 @@ def _peak_one(model: int, tp: np.ndarray, fz: float, mu: float, surface: int) ->
     return s_best, v_best
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def peak_batch(
     model: int, tp: np.ndarray, fz: np.ndarray, mu: np.ndarray, surface: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:

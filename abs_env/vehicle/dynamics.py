@@ -28,7 +28,7 @@ from abs_env.tires.kernels import tire_force
 from abs_env.vehicle import layout as L
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def rhs(s, ds, wk, brake_cmd, steer_cmd, drive, mu, surf, p, model, tp):
     """Write d(state)/dt into ds and per-corner quantities into wk.
 
