@@ -1,4 +1,4 @@
-"""Performance benchmarks: ``python -m abs_env.bench plant|env`` (or ``abs-env bench plant|env``).
+"""Performance benchmarks: ``python -m abs_env.bench plant|estimator|env`` (or ``abs-env bench ...``).
 
 Timings are medians over repeated runs on a warm (compiled) kernel; the machine is shared,
 so compare numbers from one run only.
@@ -131,7 +131,7 @@ def format_env(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-TARGETS = ("plant", "env")
+TARGETS = ("plant", "estimator", "env")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -143,6 +143,10 @@ def main(argv: list[str] | None = None) -> None:
         parser.error("--repeats must be >= 1")
     if args.target == "plant":
         print(format_plant(bench_plant(repeats=args.repeats)))
+    elif args.target == "estimator":
+        from estimators import bench as estimator_bench
+
+        print(estimator_bench.markdown(estimator_bench.run(repeats=args.repeats)))
     elif args.target == "env":
         print(format_env(bench_env(repeats=args.repeats)))
 

@@ -11,7 +11,8 @@ def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     parser = argparse.ArgumentParser(prog="abs-env", description="ABS research environment: plant, estimators, benchmarks.")
     sub = parser.add_subparsers(dest="command", required=True)
-    paper = sub.add_parser("paper", help="the paper's manoeuvre on the truth plant: key numbers and a plot")
+    paper = sub.add_parser("paper", help="the paper's manoeuvre: plant numbers, estimator accuracy and flops, plots")
+    paper.add_argument("--seeds", type=int, default=3, help="noise seeds per estimator (default 3)")
     paper.add_argument("--out", type=Path, default=None, help="output folder (default runs/paper-<time>)")
     paper.add_argument("--tire", default="sti", help="tire model: sti, pac2002, burckhardt, dugoff")
     sub.add_parser("bench", help="performance benchmarks (python -m abs_env.bench --help)", add_help=False)
@@ -49,8 +50,10 @@ def main(argv: list[str] | None = None) -> None:
             parser.error(f"unrecognized arguments: {' '.join(rest)}")
         from abs_env.paper import run_report
 
-        out = run_report(args.out, args.tire)
-        print(f"\nReport written to {out}/ (summary.md, paper_plant.png)")
+        if args.seeds < 1:
+            parser.error("--seeds must be >= 1")
+        out = run_report(args.out, args.tire, args.seeds)
+        print(f"\nReport written to {out}/ (summary.md, paper_plant.png, paper_estimates.png)")
 
 
 if __name__ == "__main__":

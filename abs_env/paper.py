@@ -1,4 +1,5 @@
-"""The source paper's manoeuvre on the truth plant, open loop (SPEC §7, scenario ``paper``).
+"""The source paper's manoeuvre (SPEC §7, scenario ``paper``): the plant open loop, and the
+estimators against the plant's truth (RMSE table, Fig. 3-style plot, flop counts).
 
 80 km/h; driver brake torque 700 N m on all wheels from t = 0; road-wheel steer 0.05 rad
 left at t = 1.5 s; brake released at t = 2.0 s; road from dry to wet asphalt at t = 1.0 s
@@ -97,15 +98,111 @@ def plot(tr: dict[str, np.ndarray], path: Path) -> Path:
     return path
 
 
-def run_report(out_dir: Path | None = None, tire: str = "sti") -> Path:
-    """Run the manoeuvre, print its key numbers, write plot + summary under `out_dir`; return the folder."""
+def estimator_run(estimator: str, seed: int, tire: str = "sti") -> dict[str, np.ndarray]:
+    """The ``paper`` scenario in the environment (default sensors): truth and estimate time series."""
+    import gymnasium as gym
+
+    import abs_env
+
+    env = gym.make(abs_env.ENV_ID, scenario="paper", estimator=estimator, tire=tire)
+    env.reset(seed=seed)
+    rows: dict[str, list] = {k: [] for k in ("t", "vx", "vy", "r", "omega", "Fx", "Fyf", "Fyr",
+                                             "vx_est", "vy_est", "r_est", "omega_est", "Fx_est", "Fyf_est", "Fyr_est")}
+    while True:
+        *_, terminated, truncated, info = env.step(np.zeros(4, dtype=np.float32))
+        t, e = info["true"], info["estimate"]
+        for k in ("t", "vx", "vy", "r", "omega", "Fx"):
+            rows[k].append(t[k])
+        rows["Fyf"].append(t["Fy"][:2].sum())
+        rows["Fyr"].append(t["Fy"][2:].sum())
+        for k in ("vx", "vy", "r", "omega", "Fx", "Fyf", "Fyr"):
+            rows[f"{k}_est"].append(e[k])
+        if terminated or truncated:
+            return {k: np.array(v) for k, v in rows.items()}
+
+
+def accuracy(run: dict[str, np.ndarray]) -> dict[str, float]:
+    """RMSE of vx (m/s), and of each force as a percentage of its peak true magnitude."""
+    rms = lambda a, b: np.sqrt(np.mean((a - b) ** 2, axis=0))  # noqa: E731
+    out = {"vx RMSE [m/s]": float(rms(run["vx"], run["vx_est"]))}
+    fx = rms(run["Fx"], run["Fx_est"]) / np.abs(run["Fx"]).max(axis=0) * 100
+    for w, v in zip(("fl", "fr", "rl", "rr"), fx):
+        out[f"Fx {w} [% of peak]"] = float(v)
+    for k in ("Fyf", "Fyr"):
+        out[f"{k} [% of peak]"] = float(rms(run[k], run[f"{k}_est"]) / np.abs(run[k]).max() * 100)
+    return out
+
+
+def accuracy_table(seeds: int = 3, tire: str = "sti") -> dict[str, dict[str, float]]:
+    """Mean accuracy over `seeds` noise realisations for every estimator."""
+    from abs_env.estimation import ESTIMATORS
+
+    table = {}
+    for name in ESTIMATORS:
+        rows = [accuracy(estimator_run(name, seed, tire)) for seed in range(seeds)]
+        table[name] = {k: float(np.mean([r[k] for r in rows])) for k in rows[0]}
+    return table
+
+
+def plot_estimates(run: dict[str, np.ndarray], path: Path, title: str) -> Path:
+    """Fig. 3 style: true (solid) against estimated (dashed) vx, vy, r, wheel speeds, Fx and axle Fy."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = run["t"]
+    fig, ax = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
+    panels = ((ax[0, 0], "vx", "vx [m/s]"), (ax[0, 1], "vy", "vy [m/s]"), (ax[1, 0], "r", "yaw rate [rad/s]"))
+    for a, key, label in panels:
+        a.plot(t, run[key], "k", label="true")
+        a.plot(t, run[f"{key}_est"], "C1--", label="estimated")
+        a.set_ylabel(label)
+    for i, w in enumerate(("fl", "fr", "rl", "rr")):
+        ax[1, 1].plot(t, run["omega"][:, i], color=f"C{i}", label=w)
+        ax[1, 1].plot(t, run["omega_est"][:, i], color=f"C{i}", ls="--", lw=0.8)
+        ax[2, 0].plot(t, run["Fx"][:, i], color=f"C{i}", label=w)
+        ax[2, 0].plot(t, run["Fx_est"][:, i], color=f"C{i}", ls="--", lw=0.8)
+    for j, key in enumerate(("Fyf", "Fyr")):
+        ax[2, 1].plot(t, run[key], color=f"C{j}", label=key)
+        ax[2, 1].plot(t, run[f"{key}_est"], color=f"C{j}", ls="--", lw=0.8)
+    ax[1, 1].set_ylabel("wheel speed [rad/s]")
+    ax[2, 0].set_ylabel("Fx (> 0 retarding) [N]")
+    ax[2, 1].set_ylabel("axle Fy (> 0 left) [N]")
+    for a in ax.flat:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7, ncol=2)
+    for a in ax[2]:
+        a.set_xlabel("t [s] (solid true, dashed estimated)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _markdown(header: list[str], rows: list[list[str]]) -> list[str]:
+    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in rows]
+
+
+def run_report(out_dir: Path | None = None, tire: str = "sti", seeds: int = 3) -> Path:
+    """Run the manoeuvre, print the key numbers and tables, write plots + summary under `out_dir`."""
+    from estimators import flops
+
     out_dir = out_dir or Path("runs") / f"paper-{_dt.datetime.now():%Y%m%d-%H%M%S}"
-    tr = run_open_loop(tire)
-    numbers = key_numbers(tr)
     out_dir.mkdir(parents=True, exist_ok=True)
+    tr = run_open_loop(tire)
     plot(tr, out_dir / "paper_plant.png")
-    lines = [f"# Paper manoeuvre, open loop, tire {tire}", "", "| quantity | value |", "|---|---:|"]
-    lines += [f"| {k} | {v:.3f} |" for k, v in numbers.items()]
+    lines = [f"# Paper manoeuvre (tire {tire})", "", "## The plant, open loop", ""]
+    lines += _markdown(["quantity", "value"], [[k, f"{v:.3f}"] for k, v in key_numbers(tr).items()])
+    table = accuracy_table(seeds, tire)
+    cols = list(next(iter(table.values())))
+    lines += ["", f"## Estimator accuracy against the plant's truth (mean of {seeds} noise seeds)", ""]
+    lines += _markdown(["estimator", *cols], [[name, *(f"{row[c]:.3g}" for c in cols)] for name, row in table.items()])
+    counted = flops.table()
+    lines += ["", "## Counted flops per estimator step (paper: 38,569; Ray's EKF: 134,000)", "", flops.markdown(counted)]
+    plot_estimates(estimator_run("srekf", 0, tire), out_dir / "paper_estimates.png",
+                   "Paper manoeuvre: square-root EKF (observable variant) against the 16-DOF plant, seed 0")
     (out_dir / "summary.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return out_dir
