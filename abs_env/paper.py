@@ -181,6 +181,37 @@ def plot_estimates(run: dict[str, np.ndarray], path: Path, title: str) -> Path:
     return path
 
 
+def _abs_like_torque(t: float) -> np.ndarray:
+    """Scripted ABS-like brake torque for snow: 0.15 s build at the peak torque, 0.1 s dump to 35 %."""
+    level = 1.0 if (t % 0.25) < 0.15 else 0.35
+    return np.array([260.0, 260.0, 150.0, 150.0]) * level
+
+
+def long_stop_errors(estimator: str, seed: int = 0) -> dict[str, float]:
+    """A ~17 s stop from 90 km/h on snow under the scripted ABS-like torque: vx error of `estimator`.
+
+    No wheel rolls freely for long, so vx must come from the model and the velocity link:
+    this separates the observable variant (bounded error) from the paper's (dead reckoning).
+    """
+    import gymnasium as gym
+
+    import abs_env
+    from abs_env.scenarios import Scenario
+
+    scenario = Scenario("abs_like_stop", "90 km/h on snow, scripted ABS-like brake torque", 25.0, "snow",
+                        duration=25.0, brake=_abs_like_torque, passthrough=True)
+    env = gym.make(abs_env.ENV_ID, scenario=scenario, estimator=estimator)
+    env.reset(seed=seed)
+    errors = []
+    while True:
+        *_, terminated, truncated, info = env.step(np.zeros(4, dtype=np.float32))
+        errors.append(float(info["estimate"]["vx"] - info["true"]["vx"]))
+        if terminated or truncated:
+            break
+    e = np.array(errors)
+    return {"duration [s]": len(e) * 0.01, "max |vx error| [m/s]": float(np.abs(e).max()), "final vx error [m/s]": float(e[-1])}
+
+
 def _markdown(header: list[str], rows: list[list[str]]) -> list[str]:
     return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in rows]
 
@@ -199,6 +230,10 @@ def run_report(out_dir: Path | None = None, tire: str = "sti", seeds: int = 3) -
     cols = list(next(iter(table.values())))
     lines += ["", f"## Estimator accuracy against the plant's truth (mean of {seeds} noise seeds)", ""]
     lines += _markdown(["estimator", *cols], [[name, *(f"{row[c]:.3g}" for c in cols)] for name, row in table.items()])
+    stops = {name: long_stop_errors(name) for name in ("srekf", "srekf_paper")}
+    cols = list(stops["srekf"])
+    lines += ["", "## Velocity observability: long stop on snow with ABS-like torque", ""]
+    lines += _markdown(["estimator", *cols], [[name, *(f"{row[c]:.3g}" for c in cols)] for name, row in stops.items()])
     counted = flops.table()
     lines += ["", "## Counted flops per estimator step (paper: 38,569; Ray's EKF: 134,000)", "", flops.markdown(counted)]
     plot_estimates(estimator_run("srekf", 0, tire), out_dir / "paper_estimates.png",

@@ -109,7 +109,7 @@ class EstimatorParams:
     link_slip_gain: float = 5.0
     link_slip_range: float = 0.03
     link_force_gain: float = 0.1
-    link_lat_std: float = 0.05
+    link_lat_std: float = 1.0
     link_lat_gain: float = 0.5
 
     def __post_init__(self) -> None:
