@@ -19,7 +19,7 @@ from abs_env import observation as O
 from abs_env.estimation import ESTIMATORS, make_estimator
 from abs_env.metrics import STOP_SPEED, ideal_distance
 from abs_env.scenarios import FULL, BrakeDemand, RandomScenario, Scenario, SteerProfile, get_scenario
-from abs_env.sensors import AX, AY, BRAKE, NC, OMEGA, STEER, YAW_RATE, SensorConfig, SensorFaults, Sensors
+from abs_env.sensors import AX, BRAKE, NC, OMEGA, STEER, SensorConfig, SensorFaults, Sensors
 from abs_env.tires import TIRE_MODELS
 from abs_env.vehicle import GRAVITY, Vehicle, VehicleParams
 from abs_env.vehicle import layout as L
@@ -36,7 +36,7 @@ METRIC_KEYS = ("stopped", "stopping_distance", "ideal_distance", "efficiency", "
                "lateral_deviation", "heading_change", "vx_rmse", "vy_rmse", "r_rmse", "slip_est_rmse", "Fx_rmse",
                "Fyf_rmse", "Fyr_rmse", "duration", "nis_mean", "nees_mean")
 EST_ERROR_KEYS = ("vx_rmse", "vy_rmse", "r_rmse", "slip_est_rmse", "Fx_rmse", "Fyf_rmse", "Fyr_rmse")
-Y_CHANNELS = [AX, AY, YAW_RATE, *range(OMEGA, OMEGA + 4)]  # the estimator's y = [ax, ay, r, ω×4]
+Y_CHANNELS = slice(AX, OMEGA + 4)  # the estimator's y = [ax, ay, r, ω×4] = sensor channels 0-6 (a view)
 
 
 @dataclass(frozen=True)

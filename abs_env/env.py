@@ -48,10 +48,12 @@ def check_actions(actions: Any, action_mode: str, num: int) -> np.ndarray:
 
 
 def true_info(core: ABSCore, i: int | slice) -> dict[str, np.ndarray]:
-    return {k: np.array(core.truth[k][i]) for k in TRUE_KEYS}
+    """Truth of env i: views of the step's own truth array (a new one every step, never overwritten)."""
+    return {k: core.truth[k][i] for k in TRUE_KEYS}
 
 
 def estimate_info(core: ABSCore, i: int | slice) -> dict[str, Any]:
+    """Estimate of env i (copies: an environment reset rewrites the current estimate in place)."""
     est = core.est
     out = {k: np.array(v[i]) for k, v in est.items() if k != "std"}
     out["std"] = {k: np.array(v[i]) for k, v in est["std"].items()}

@@ -57,16 +57,17 @@ class EstimatorStage:
         c["std"]["slip"][indices] = std[0] / np.maximum(vx0, p.slip_v_min)[:, None]
 
     def step(self, brake_torque: np.ndarray, y: np.ndarray, steer: np.ndarray) -> dict:
-        """One estimator period for every environment; returns the estimate dict (public signs)."""
+        """One estimator period for every environment; returns the estimate dict (public signs).
+
+        The dict is new each step (the arrays are not overwritten later); estimators without a
+        covariance keep their last reported std (the prior) and NIS 0.
+        """
         out = self.estimator.step(brake_torque, y, steer)
-        c = self.current
-        for key in ("vx", "vy", "r", "omega", "Fx", "Fyf", "Fyr", "slip"):
-            c[key][:] = out[key]
-        if self.has_covariance:
-            c["nis"][:] = out["nis"]
-            for key in c["std"]:
-                c["std"][key][:] = out["std"][key]
-        return c
+        if not self.has_covariance:
+            out["std"], out["nis"] = self.current["std"], self.current["nis"]
+        out.pop("innovation", None)
+        self.current = out
+        return out
 
 
 def make_estimator(name: str, num_envs: int, dt: float) -> EstimatorStage:

@@ -83,9 +83,7 @@ def rhs(s, ds, wk, brake_cmd, steer_cmd, drive, mu, surf, p, model, tp):
             fz = 0.0
         tire_vert_power += (fz_elastic - fz) * zud
 
-        delta = s[L.DELTA + i] if i < 2 else 0.0
-        cd = math.cos(delta)
-        sd = math.sin(delta)
+        cd, sd = (math.cos(s[L.DELTA + i]), math.sin(s[L.DELTA + i])) if i < 2 else (1.0, 0.0)
         vx = u - r * yi
         vy = v + r * xi
         vwx = vx * cd + vy * sd
@@ -113,7 +111,8 @@ def rhs(s, ds, wk, brake_cmd, steer_cmd, drive, mu, surf, p, model, tp):
         sum_fy += fyb
         yaw_moment += xi * fyb - yi * fxb
 
-        rolling = -p[L.P_FR] * fz * rw * math.tanh(omega / p[L.P_WRR])
+        spin = omega / p[L.P_WRR]  # tanh(spin) is +-1 to double precision beyond |spin| = 19.1
+        rolling = -p[L.P_FR] * fz * rw * (math.tanh(spin) if abs(spin) < 20.0 else math.copysign(1.0, spin))
         net = drive[i] - rw * fx + rolling
         t_app = applied_torque(net, omega, s[L.TB + i], iw, p[L.P_TAUS])
         ds[L.OMEGA + i] = (net - t_app) / iw

@@ -48,7 +48,7 @@ def _hold_at_rest(s, drive, p):
         s[L.TALPHA + i] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _advance_one(s, t, brake_cmd, steer, drive, rules, count, p, model, tp, dt, substeps, k, wk, mu, surf, rule, steer_cmd):
     steer_cmd[0], steer_cmd[1] = wheel_angle_commands(steer, p[L.P_ACK], p[L.P_WB], p[L.P_CY])
     k1, k2, k3, k4, tmp = k[0], k[1], k[2], k[3], k[4]
@@ -73,10 +73,13 @@ def _advance_one(s, t, brake_cmd, steer, drive, rules, count, p, model, tp, dt, 
 
 @njit(cache=True, parallel=True)
 def advance_batch(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, dt, substeps, K, WK, MU, SURF, RULE, SC):
-    """Advance every vehicle by `substeps` RK4 steps of dt seconds (threads over vehicles); p is (N, NP)."""
+    """Advance every vehicle by `substeps` RK4 steps of dt seconds (threads over vehicles).
+
+    p: (N, NP) parameters; K: (N, 5, NS) RK4 stage scratch; WK, MU, SURF, RULE, SC: per-vehicle scratch.
+    """
     for n in prange(S.shape[0]):
         T[n] = _advance_one(S[n], T[n], brake_cmd[n], steer[n], drive[n], rules[n], counts[n], p[n], model, tp,
-                            dt, substeps, K[:, n], WK[n], MU[n], SURF[n], RULE[n], SC[n])
+                            dt, substeps, K[n], WK[n], MU[n], SURF[n], RULE[n], SC[n])
 
 
 @njit(cache=True)
@@ -84,7 +87,7 @@ def advance_serial(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, d
     """Same as :func:`advance_batch` on one thread (lower overhead for small batches)."""
     for n in range(S.shape[0]):
         T[n] = _advance_one(S[n], T[n], brake_cmd[n], steer[n], drive[n], rules[n], counts[n], p[n], model, tp,
-                            dt, substeps, K[:, n], WK[n], MU[n], SURF[n], RULE[n], SC[n])
+                            dt, substeps, K[n], WK[n], MU[n], SURF[n], RULE[n], SC[n])
 
 
 @njit(cache=True)

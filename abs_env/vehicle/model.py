@@ -95,7 +95,7 @@ class Vehicle:
         self._p = np.tile(_packed(self.params), (n, 1))
         self._state = np.zeros((n, L.NS))
         self._time = np.zeros(n)
-        self._k = np.zeros((5, n, L.NS))
+        self._k = np.zeros((n, 5, L.NS))
         self._work = np.zeros((n, L.NK))
         self._deriv = np.zeros((n, L.NS))
         self._mu = np.zeros((n, 4))
