@@ -238,13 +238,8 @@ class ABSCore:
         Returns rewards (N,), terminated (N,), truncated (N,) and the episode metrics of the
         environments whose episode ended (dict of (N,) arrays, 0 elsewhere; empty if none ended).
         """
-        if self.action_mode == "torque":
-            np.clip(action, -1.0, 1.0, out=self._normalised)
-            command = 0.5 * (self._normalised + 1.0) * self._brake_max
-        else:
-            command = np.clip(self._command + VALVE_RATES[action] * self.control_dt, 0.0, self._brake_max)
-            np.divide(command, self._brake_max, out=self._normalised)
-        self._command = np.where(self._passthrough[:, None], self._demand, np.minimum(command, self._demand))
+        K.brake_command(self.action_mode == "torque", action, self._normalised, self._command, self._demand,
+                        self._brake_max, self._passthrough, self.control_dt, VALVE_RATES)
         self.car.step(self._command, self._steer, self.substeps)
         truth = self.car.truth
         self.truth = truth

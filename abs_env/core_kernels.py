@@ -44,6 +44,27 @@ def driver_inputs(t, brake_prof, steer_prof, steer_hold, demand, steer):
 
 
 @njit(cache=True)
+def brake_command(torque_mode, action, normalised, command, demand, brake_max, passthrough, dt, valve_rates):
+    """Controller command -> min(command, driver demand) per wheel, N m (in `command`).
+
+    torque_mode: action in [-1, 1] (clipped) maps linearly to [0, brake_max]; otherwise the
+    action is a valve state per wheel (0 dump, 1 hold, 2 build) that moves the command at
+    valve_rates (N m/s). `normalised` receives the action on [-1, 1] (torque) or command / brake_max.
+    passthrough envs get the driver demand unmodulated.
+    """
+    for n in range(action.shape[0]):
+        for i in range(4):
+            if torque_mode:
+                a = min(max(action[n, i], -1.0), 1.0)
+                normalised[n, i] = a
+                wanted = 0.5 * (a + 1.0) * brake_max[n, i]
+            else:
+                wanted = min(max(command[n, i] + valve_rates[int(action[n, i])] * dt, 0.0), brake_max[n, i])
+                normalised[n, i] = wanted / brake_max[n, i]
+            command[n, i] = demand[n, i] if passthrough[n] else min(wanted, demand[n, i])
+
+
+@njit(cache=True)
 def observe(mode, first, rows, obs, wheel_prev, ws, dt, rw, iw,
             t_slip, t_fx, t_omega, t_tb, t_vx, t_vy, t_r, t_ax, t_ay, t_steer,
             meas, e_slip, e_fx, e_omega, e_vx, e_vy, e_r, demand):

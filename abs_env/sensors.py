@@ -3,11 +3,13 @@
 Channels, in the order of :data:`CHANNELS`: longitudinal and lateral acceleration (m/s², in
 the road plane, as a levelled IMU reports them), yaw rate (rad/s), four wheel speeds (rad/s),
 road-wheel steering angle (rad) and four brake torques (N m, from brake pressure).
-Every vehicle draws from its own random generator, so a batch of N equals N single vehicles
-with the same seeds.
+Every vehicle has its own random stream (xoshiro256**, seeded from the episode's generator at
+reset), so a batch of N equals N single vehicles with the same seeds.
 """
 
 from __future__ import annotations
+
+import math
 
 from dataclasses import dataclass, fields
 
@@ -117,7 +119,7 @@ class Sensors:
         self._sigma = self.config.noise_sigma()
         self._bias_sigma = self.config.bias_sigma()
         self._stuck = np.array([c in self.faults.stuck for c in CHANNELS])
-        self._rngs: list[np.random.Generator] = [np.random.default_rng(i) for i in range(n)]
+        self._rng_state = np.zeros((n, 4), dtype=np.uint64)  # xoshiro256** state per vehicle
         self._scale = np.ones(n)
         self._bias = np.zeros((n, NC))
         self._last = np.zeros((n, NC))
@@ -126,9 +128,9 @@ class Sensors:
         self._random_faults = self.faults.dropout > 0 or self.faults.spike > 0
 
     def reset(self, rngs: list[np.random.Generator], indices: np.ndarray, noise_scale: np.ndarray) -> None:
-        """Start new episodes for `indices`: their generators, noise scales and fresh biases."""
+        """Start new episodes for `indices`: biases drawn from, and the sample noise seeded by, their generators."""
         for j, i in enumerate(indices):
-            self._rngs[i] = rngs[j]
+            self._rng_state[i] = rngs[j].integers(1, 2**63, size=4, dtype=np.uint64)
             self._scale[i] = noise_scale[j]
             self._bias[i] = self._bias_sigma * noise_scale[j] * rngs[j].standard_normal(NC)
         self._fresh[indices] = True
@@ -136,33 +138,64 @@ class Sensors:
     def measure(self, truth: dict[str, np.ndarray], indices: np.ndarray | None = None) -> np.ndarray:
         """(len(indices), NC) measurements of the current truth of vehicles `indices` (default all).
 
-        Only the measured vehicles draw from their generators (one draw per vehicle and sample).
+        Only the measured vehicles advance their random streams.
         """
         idx = np.arange(self.num_vehicles) if indices is None else np.asarray(indices, dtype=np.int64)
-        width = NC + 4 + (2 * NC if self._random_faults else 0)  # channel noises, brake-proportional noises, faults
-        draws = np.empty((len(idx), width))
-        for j, i in enumerate(idx):
-            rng = self._rngs[i]
-            draws[j, : NC + 4] = rng.standard_normal(NC + 4)
-            if self._random_faults:
-                draws[j, NC + 4 :] = rng.random(2 * NC)
         c, f = self.config, self.faults
         out = np.empty((len(idx), NC))
-        _measure(idx, draws, truth["t"], truth["ax"], truth["ay"], truth["r"], truth["omega"], truth["steer"],
+        _measure(idx, self._rng_state, self._random_faults, truth["t"], truth["ax"], truth["ay"], truth["r"], truth["omega"], truth["steer"],
                  truth["brake_torque"], self._bias, self._sigma, self._scale, self._fresh, self._last, self._delayed,
                  self._stuck, c.brake_relative_sigma, c.wheel_speed_quantum, c.steer_quantum, f.spike, f.spike_size,
                  f.dropout, f.stuck_time, f.latency, out)
         return out
 
 
+@njit(cache=True, inline="always")
+def _next(state) -> np.uint64:
+    """xoshiro256** (Blackman & Vigna): the next 64-bit output of the 4-word state, updated in place."""
+    s0, s1, s2, s3 = state[0], state[1], state[2], state[3]
+    x = s1 * np.uint64(5)
+    result = ((x << np.uint64(7)) | (x >> np.uint64(57))) * np.uint64(9)
+    t = s1 << np.uint64(17)
+    s2 ^= s0
+    s3 ^= s1
+    s1 ^= s2
+    s0 ^= s3
+    s2 ^= t
+    s3 = (s3 << np.uint64(45)) | (s3 >> np.uint64(19))
+    state[0], state[1], state[2], state[3] = s0, s1, s2, s3
+    return result
+
+
+@njit(cache=True, inline="always")
+def _uniform(state) -> float:
+    """Uniform on [0, 1) with 53 random bits."""
+    return float(_next(state) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True, inline="always")
+def _normal_pair(state) -> tuple[float, float]:
+    """Two independent standard normals (Box–Muller)."""
+    u1 = 1.0 - _uniform(state)  # (0, 1]
+    u2 = _uniform(state)
+    radius = math.sqrt(-2.0 * math.log(u1))
+    return radius * math.cos(2.0 * math.pi * u2), radius * math.sin(2.0 * math.pi * u2)
+
+
 @njit(cache=True)
-def _measure(idx, draws, t, ax, ay, yaw_rate, omega, steer, brake, bias, sigma, scale, fresh, last, delayed, stuck,
-             brake_rel, wheel_q, steer_q, spike_p, spike_size, dropout_p, stuck_time, latency, out):
-    """Noise, bias, quantisation and faults for vehicles idx; draws rows: NC + 4 normals (+ 2 NC uniforms)."""
+def _measure(idx, rng_state, random_faults, t, ax, ay, yaw_rate, omega, steer, brake, bias, sigma, scale, fresh, last,
+             delayed, stuck, brake_rel, wheel_q, steer_q, spike_p, spike_size, dropout_p, stuck_time, latency, out):
+    """Noise, bias, quantisation and faults for vehicles idx (each with its own random stream)."""
     true = np.empty(NC)
+    d = np.zeros(3 * NC + 4)  # NC + 4 normals, then 2 NC uniforms (spikes, dropouts)
     for j in range(idx.shape[0]):
         n = idx[j]
-        d = draws[j]
+        state = rng_state[n]
+        for k in range(0, NC + 4, 2):
+            d[k], d[k + 1] = _normal_pair(state)
+        if random_faults:
+            for k in range(NC + 4, 3 * NC + 4):
+                d[k] = _uniform(state)
         true[AX], true[AY], true[YAW_RATE] = ax[n], ay[n], yaw_rate[n]
         for i in range(4):
             true[OMEGA + i] = omega[n, i]

@@ -11,14 +11,11 @@ from abs_env.road import FrictionMap, Surface, as_friction_map, pack_roads
 from abs_env.steering import wheel_angle_commands
 from abs_env.tires import get_tire
 from abs_env.vehicle import layout as L
-from abs_env.vehicle.integrator import advance_batch, advance_serial, evaluate
-from abs_env.vehicle.outputs import NT, pack_truth, public_truth
+from abs_env.vehicle.integrator import advance_batch, evaluate, evaluate_truth
+from abs_env.vehicle.outputs import NT, public_truth
 from abs_env.vehicle.params import GRAVITY, VehicleParams
 
 Road = Union[Surface, FrictionMap]
-
-PARALLEL_MIN_BATCH = 64
-"""Batches at least this large are advanced on all threads; smaller ones on one."""
 
 
 @functools.lru_cache(maxsize=256)
@@ -107,7 +104,6 @@ class Vehicle:
         self._drive = np.zeros((n, 4))
         self._maps = [FrictionMap.uniform("dry_asphalt")] * n
         self._roads, self._road_counts = pack_roads(self._maps)
-        self._advance = advance_batch if n >= PARALLEL_MIN_BATCH else advance_serial
         self._truth: dict[str, np.ndarray] | None = None
 
     # ------------------------------------------------------------------ reset
@@ -199,7 +195,7 @@ class Vehicle:
         if steer is not None:
             self._steer[:] = self._check_steer(steer)
         self._drive[:] = 0.0 if drive_torque is None else _batch(drive_torque, n, (4,), "drive_torque")
-        self._advance(
+        advance_batch(
             self._state, self._time, self._brake_cmd, self._steer, self._drive, self._roads, self._road_counts,
             self._p, self.tire.model_id, self.tire.params, self.physics_dt, int(substeps),
             self._k, self._work, self._mu, self._surf, self._rule, self._steer_cmd,
@@ -231,9 +227,12 @@ class Vehicle:
         wheel, 0 = base), distance.
         """
         if self._truth is None:
-            self._refresh()
             packed = np.empty((self.num_vehicles, NT))
-            pack_truth(self._state, self._deriv, self._work, self._time, self._mu, self._surf, self._rule, self._p, packed)
+            evaluate_truth(
+                self._state, self._time, self._brake_cmd, self._steer, self._drive, self._roads, self._road_counts,
+                self._p, self.tire.model_id, self.tire.params, self._deriv, self._work, self._mu, self._surf,
+                self._rule, self._steer_cmd, packed,
+            )
             self._truth = public_truth(packed)
         return self._truth
 

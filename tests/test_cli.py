@@ -1,0 +1,32 @@
+"""The abs-env command line: every subcommand runs and prints what it promises."""
+
+import pytest
+
+from abs_env.cli import main
+
+
+@pytest.mark.parametrize("argv, expect", [
+    (["scenarios"], "straight_dry"),
+    (["params"], "wheel_inertia"),
+    (["tires"], "burckhardt"),
+    (["validate", "static", "symmetry"], "passed, 0 failed"),
+])
+def test_commands_print_their_tables(argv, expect, capsys):
+    main(argv)
+    assert expect in capsys.readouterr().out
+
+
+def test_bad_arguments_are_rejected(capsys):
+    with pytest.raises(SystemExit):
+        main(["validate", "nonsense"])
+    assert "valid:" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["bench", "gpu"])
+
+
+def test_paper_report_writes_its_files(tmp_path, capsys):
+    main(["paper", "--seeds", "1", "--out", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert "vx RMSE" in out and "38,569" in out
+    for name in ("summary.md", "paper_plant.png", "paper_estimates.png"):
+        assert (tmp_path / name).stat().st_size > 1000
