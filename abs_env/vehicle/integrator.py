@@ -15,7 +15,7 @@ from abs_env.road import rule_under
 from abs_env.steering import wheel_angle_commands
 from abs_env.vehicle import layout as L
 from abs_env.vehicle.dynamics import rhs
-from abs_env.vehicle.outputs import pack_truth
+from abs_env.vehicle.outputs import pack_one
 
 @njit(cache=True)
 def _road_under(s, t, rules, count, p, mu, surf, rule):
@@ -84,17 +84,23 @@ def advance_batch(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, dt
 
 
 @njit(cache=True)
-def evaluate(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, DS, WK, MU, SURF, RULE, SC):
-    """Derivatives and per-corner quantities (work rows) at the current state of every vehicle."""
-    for n in range(S.shape[0]):
-        pn = p[n]
-        SC[n, 0], SC[n, 1] = wheel_angle_commands(steer[n], pn[L.P_ACK], pn[L.P_WB], pn[L.P_CY])
-        _road_under(S[n], T[n], rules[n], counts[n], pn, MU[n], SURF[n], RULE[n])
-        rhs(S[n], DS[n], WK[n], brake_cmd[n], SC[n], drive[n], MU[n], SURF[n], pn, model, tp)
+def _evaluate_one(n, S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, DS, WK, MU, SURF, RULE, SC):
+    pn = p[n]
+    SC[n, 0], SC[n, 1] = wheel_angle_commands(steer[n], pn[L.P_ACK], pn[L.P_WB], pn[L.P_CY])
+    _road_under(S[n], T[n], rules[n], counts[n], pn, MU[n], SURF[n], RULE[n])
+    rhs(S[n], DS[n], WK[n], brake_cmd[n], SC[n], drive[n], MU[n], SURF[n], pn, model, tp)
 
 
 @njit(cache=True)
+def evaluate(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, DS, WK, MU, SURF, RULE, SC):
+    """Derivatives and per-corner quantities (work rows) at the current state of every vehicle."""
+    for n in range(S.shape[0]):
+        _evaluate_one(n, S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, DS, WK, MU, SURF, RULE, SC)
+
+
+@njit(cache=True, parallel=True)
 def evaluate_truth(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, DS, WK, MU, SURF, RULE, SC, out):
-    """:func:`evaluate`, then the public truth packed into out (N, outputs.NT)."""
-    evaluate(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, DS, WK, MU, SURF, RULE, SC)
-    pack_truth(S, DS, WK, T, MU, SURF, RULE, p, out)
+    """:func:`evaluate`, then the public truth packed into out (N, outputs.NT); threads over vehicles."""
+    for n in prange(S.shape[0]):
+        _evaluate_one(n, S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, DS, WK, MU, SURF, RULE, SC)
+        pack_one(n, S, DS, WK, T, MU, SURF, RULE, p, out)

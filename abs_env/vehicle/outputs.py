@@ -6,7 +6,8 @@ Fx > 0 when it retards the car, lateral force Fy > 0 to the left, slip angle > 0
 wheel points left of its velocity (paper eq. 4).
 
 The truth of N vehicles is packed by one compiled call into an (N, NT) array whose columns
-are named by :data:`SCALARS` and :data:`BLOCKS`; :func:`public_truth` returns views of it.
+are named by :data:`SCALARS` and :data:`BLOCKS` (written by :func:`pack_one`);
+:func:`public_truth` returns views of it.
 """
 
 from __future__ import annotations
@@ -51,30 +52,29 @@ def braking_slip(v_wheel: np.ndarray, omega: np.ndarray, radius: float | np.ndar
 
 
 @njit(cache=True)
-def pack_truth(S, DS, WK, T, MU, SURF, RULE, P, out):
-    """Write the public truth of every vehicle into out (N, NT)."""
-    for n in range(S.shape[0]):
-        s, ds, wk, o = S[n], DS[n], WK[n], out[n]
-        o[0], o[1], o[2], o[3] = T[n], s[L.X], s[L.Y], s[L.YAW]
-        o[4], o[5], o[6] = s[L.U], s[L.V], s[L.R]
-        o[7] = ds[L.U] - s[L.V] * s[L.R]
-        o[8] = ds[L.V] + s[L.U] * s[L.R]
-        o[9], o[10], o[11], o[12] = s[L.Z], s[L.ROLL], s[L.PITCH], s[L.ODO]
-        rw = P[n, L.P_RW]
-        for i in range(4):
-            vwx = wk[L.K_VWX + i]
-            o[C_OMEGA + i] = s[L.OMEGA + i]
-            o[C_SLIP + i] = slip_of(vwx, rw * s[L.OMEGA + i])
-            o[C_ALPHA + i] = math.atan2(-wk[L.K_VWY + i], abs(vwx))
-            o[C_FX + i] = -wk[L.K_FX + i]
-            o[C_FY + i] = wk[L.K_FY + i]
-            o[C_FZ + i] = wk[L.K_FZ + i]
-            o[C_TB + i] = s[L.TB + i]
-            o[C_TAPP + i] = wk[L.K_TAPP + i]
-            o[C_MU + i] = MU[n, i]
-            o[C_SURF + i] = SURF[n, i]
-            o[C_RULE + i] = RULE[n, i]
-        o[C_STEER], o[C_STEER + 1] = s[L.DELTA], s[L.DELTA + 1]
+def pack_one(n, S, DS, WK, T, MU, SURF, RULE, P, out):
+    """Write the public truth of vehicle n into out[n] (NT columns)."""
+    s, ds, wk, o = S[n], DS[n], WK[n], out[n]
+    o[0], o[1], o[2], o[3] = T[n], s[L.X], s[L.Y], s[L.YAW]
+    o[4], o[5], o[6] = s[L.U], s[L.V], s[L.R]
+    o[7] = ds[L.U] - s[L.V] * s[L.R]
+    o[8] = ds[L.V] + s[L.U] * s[L.R]
+    o[9], o[10], o[11], o[12] = s[L.Z], s[L.ROLL], s[L.PITCH], s[L.ODO]
+    rw = P[n, L.P_RW]
+    for i in range(4):
+        vwx = wk[L.K_VWX + i]
+        o[C_OMEGA + i] = s[L.OMEGA + i]
+        o[C_SLIP + i] = slip_of(vwx, rw * s[L.OMEGA + i])
+        o[C_ALPHA + i] = math.atan2(-wk[L.K_VWY + i], abs(vwx))
+        o[C_FX + i] = -wk[L.K_FX + i]
+        o[C_FY + i] = wk[L.K_FY + i]
+        o[C_FZ + i] = wk[L.K_FZ + i]
+        o[C_TB + i] = s[L.TB + i]
+        o[C_TAPP + i] = wk[L.K_TAPP + i]
+        o[C_MU + i] = MU[n, i]
+        o[C_SURF + i] = SURF[n, i]
+        o[C_RULE + i] = RULE[n, i]
+    o[C_STEER], o[C_STEER + 1] = s[L.DELTA], s[L.DELTA + 1]
 
 
 def public_truth(packed: np.ndarray) -> dict[str, np.ndarray]:
