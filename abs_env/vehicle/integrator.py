@@ -53,8 +53,10 @@ def _hold_at_rest(s, drive, p):
 def _advance_one(s, t, brake_cmd, steer, drive, rules, count, p, model, tp, dt, substeps, k, wk, mu, surf, rule, steer_cmd):
     steer_cmd[0], steer_cmd[1] = wheel_angle_commands(steer, p[L.P_ACK], p[L.P_WB], p[L.P_CY])
     k1, k2, k3, k4, tmp = k[0], k[1], k[2], k[3], k[4]
-    for _ in range(substeps):
-        _road_under(s, t, rules, count, p, mu, surf, rule)
+    _road_under(s, t, rules, count, p, mu, surf, rule)
+    for sub in range(substeps):
+        if count > 1 and sub > 0:  # a uniform road needs no lookup after the first
+            _road_under(s, t, rules, count, p, mu, surf, rule)
         rhs(s, k1, wk, brake_cmd, steer_cmd, drive, mu, surf, p, model, tp)
         for j in range(L.NS):
             tmp[j] = s[j] + 0.5 * dt * k1[j]
