@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test test-fast bench clean
+.PHONY: run test test-fast bench clean clean-cache
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -26,5 +26,10 @@ test-fast: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/abs-env bench plant
 
-clean:
+# numba's on-disk cache tracks only the file a compiled function is defined in: after editing a
+# module that compiled code calls (tires, layouts, parameters), clear it.
+clean-cache:
+	find . -path ./$(VENV) -prune -o \( -name '*.nbi' -o -name '*.nbc' \) -print -delete
+
+clean: clean-cache
 	rm -rf $(VENV) runs .pytest_cache

@@ -51,9 +51,11 @@ class Check:
         return m >= e
 
     def row(self) -> str:
-        crit = {"rel": f"±{self.tolerance:.0%}", "abs": f"±{self.tolerance:.3g}", "max": "≤", "min": "≥"}[self.kind]
-        return (f"| {self.name} | {self.measured:.6g} | {crit} {self.expected:.6g} {self.unit} | "
-                f"{'pass' if self.passed else 'FAIL'} |")
+        """One Markdown table row (bars in names escaped)."""
+        rel = f"±{self.tolerance:.0%}" if self.tolerance >= 1e-3 else f"±{self.tolerance:.0e} of"
+        crit = {"rel": rel, "abs": f"±{self.tolerance:.3g}", "max": "≤", "min": "≥"}[self.kind]
+        name = self.name.replace("|", "\\|")
+        return f"| {name} | {self.measured:.6g} | {crit} {self.expected:.6g} {self.unit} | {'pass' if self.passed else 'FAIL'} |"
 
 
 def _distance_with_drag(v0: float, mu: float) -> float:
@@ -277,7 +279,7 @@ def standstill() -> list[Check]:
     simulate(rest, 3.0)
     moved = np.abs(rest.state[0, [L.X, L.Y, L.U, L.V, L.R]] - before[0, [L.X, L.Y, L.U, L.V, L.R]]).max()
     return [
-        Check("standstill: finite samples", float(np.isfinite(vx).all()), 1.0, 0, "abs"),
+        Check("standstill: all samples finite (1 = yes)", float(np.isfinite(vx).all()), 1.0, 0, "min"),
         Check("standstill: min vx", vx.min(), -1e-6, 0, "min", "m/s"),
         Check("standstill: hold time after the stop", tr["t"][-1, 0] - tr["t"][k, 0], 3.0, 0, "min", "s"),
         Check("standstill: creep (position change while held)", np.ptp(tr["x"][hold, 0]), 1e-3, 0, "max", "m"),

@@ -8,6 +8,7 @@ import pytest
 
 import abs_env
 from abs_env import observation as O
+from abs_env.core import METRIC_KEYS
 from abs_env.road import SURFACES
 from abs_env.scenarios import NAMED, BrakeDemand, Scenario, SteerProfile
 from abs_env.vehicle import GRAVITY
@@ -130,6 +131,8 @@ def test_locked_wheel_stop_metrics():
     env = gym.make(ID, scenario="straight_dry", obs_mode="true")
     _, info = _run(env, [np.ones(4, dtype=np.float32)] * 2000)
     m = info["episode_metrics"]
+    assert set(m) == set(METRIC_KEYS)
+    assert all(np.isfinite(v) for v in m.values())
     core = env.unwrapped.core
     mu_slide = core.car.tire.slide_mu(core.base_params.static_wheel_loads[0], SURFACES["dry_asphalt"], 0)
     v0 = 100 / 3.6
