@@ -209,7 +209,7 @@ def long_stop_errors(estimator: str, seed: int = 0) -> dict[str, float]:
         if terminated or truncated:
             break
     e = np.array(errors)
-    return {"duration [s]": len(e) * 0.01, "max |vx error| [m/s]": float(np.abs(e).max()), "final vx error [m/s]": float(e[-1])}
+    return {"duration [s]": len(e) * 0.01, "max abs vx error [m/s]": float(np.abs(e).max()), "final vx error [m/s]": float(e[-1])}
 
 
 def _markdown(header: list[str], rows: list[list[str]]) -> list[str]:

@@ -10,9 +10,9 @@ def test_observable_variant_bounds_velocity_error_on_a_long_stop():
     observable = paper.long_stop_errors("srekf")
     dead_reckoning = paper.long_stop_errors("srekf_paper")
     assert observable["duration [s]"] >= 15.0
-    assert observable["max |vx error| [m/s]"] <= 0.3
+    assert observable["max abs vx error [m/s]"] <= 0.3
     # the paper's measurement set leaves vx unobservable: its error grows through the stop
-    assert dead_reckoning["max |vx error| [m/s]"] > 3 * observable["max |vx error| [m/s]"]
+    assert dead_reckoning["max abs vx error [m/s]"] > 3 * observable["max abs vx error [m/s]"]
 
 
 @pytest.mark.slow
