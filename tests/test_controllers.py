@@ -1,0 +1,52 @@
+"""Classical controllers through the environment: interface, floors and orderings on straight stops."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import abs_env
+from agents.controllers import CONTROLLERS, NoABS, make_controller
+
+
+def _episode(controller, scenario, obs_mode="estimated", seed=0):
+    env = gym.make(abs_env.ENV_ID, scenario=scenario, obs_mode=obs_mode)
+    obs, _ = env.reset(seed=seed)
+    controller.reset()
+    while True:
+        action, _ = controller.predict(obs)
+        obs, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            return info["episode_metrics"]
+
+
+@pytest.mark.parametrize("scenario", ["straight_dry", "straight_wet"])
+def test_abs_controllers_prevent_lock_and_beat_no_abs(scenario):
+    no_abs = _episode(NoABS(), scenario)
+    assert no_abs["lock_time"] > 1.0
+    for name in CONTROLLERS:
+        if name == "no_abs":
+            continue
+        m = _episode(make_controller(name), scenario)
+        assert m["stopped"] == 1.0, name
+        assert m["lock_time"] <= 0.1, name
+        assert m["efficiency"] > no_abs["efficiency"], name
+        assert m["efficiency"] >= 0.85, name
+
+
+def test_predict_maps_torque_to_the_action_box():
+    env = gym.make(abs_env.ENV_ID, scenario="straight_dry")
+    obs, _ = env.reset(seed=0)
+    obs, *_ = env.step(np.ones(4, dtype=np.float32))
+    action, state = NoABS().predict(obs)
+    assert state is None and action.dtype == np.float32 and env.action_space.contains(action)
+    decoded = abs_env.decode_obs(obs)
+    assert np.allclose((action + 1) / 2 * np.array([2500, 2500, 1500, 1500]), decoded["demand"], rtol=1e-5)
+    batch, _ = NoABS().predict(np.stack([obs, obs]))
+    assert batch.shape == (2, 4)
+
+
+def test_bad_controller_names_and_parameters():
+    with pytest.raises(ValueError, match="valid: no_abs"):
+        make_controller("bang_bang")
+    with pytest.raises(ValueError, match="target_slip"):
+        make_controller("pi_slip", target_slip=0.9)
