@@ -152,7 +152,7 @@ class ABSCore:
         self._prev_wheel = np.zeros((n, 4))  # wheel circumferential speed of the observed source, m/s
         self._wheel_scratch = np.zeros(4)
         self._prev_dist = np.zeros(n)
-        self._prev_vx = np.zeros(n)
+        self._prev_vx = np.zeros(n)  # ground speed at the last step, m/s
         self._steps = np.zeros(n, dtype=np.int64)
         self._max_steps = np.zeros(n, dtype=np.int64)
         self._acc = np.zeros((n, K.NA))
@@ -227,7 +227,7 @@ class ABSCore:
         self.estimator.reset(idx, vx0=wheel.mean(axis=1) * self.base_params.wheel_radius, omega0=wheel)
         self._driver(truth["t"])
         self._prev_dist[idx] = truth["distance"][idx]
-        self._prev_vx[idx] = truth["vx"][idx]
+        self._prev_vx[idx] = np.hypot(truth["vx"][idx], truth["vy"][idx])
         self._observe(idx, first=True)
 
     # ------------------------------------------------------------------ step

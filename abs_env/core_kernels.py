@@ -139,9 +139,10 @@ def reward_and_bookkeeping(acc, reward, terminated, truncated, steps, max_steps,
         reward[n] = -w_dist * moved / a[A_IDEAL] - w_lock * locked * dt - w_yaw * yaw_err * dt - w_jerk * jerk
 
         steps[n] += 1
-        stopped = vx < stop_speed
+        speed = math.hypot(vx, t_vy[n])  # ground speed: a car spinning across the road has not stopped
+        stopped = speed < stop_speed
         if stopped and math.isnan(a[A_STOP]):
-            frac = min(max((prev_vx[n] - stop_speed) / max(prev_vx[n] - vx, 1e-12), 0.0), 1.0)
+            frac = min(max((prev_vx[n] - stop_speed) / max(prev_vx[n] - speed, 1e-12), 0.0), 1.0)
             onset = 0.0 if math.isnan(a[A_ONSET]) else a[A_ONSET]
             a[A_STOP] = prev_dist[n] + frac * (t_dist[n] - prev_dist[n]) - onset
         if fast and braking:
@@ -172,7 +173,7 @@ def reward_and_bookkeeping(acc, reward, terminated, truncated, steps, max_steps,
                 nees += ((e_fx[n, i] - t_fx[n, i]) / s_fx[n, i]) ** 2
             a[A_NEES] += nees
         prev_dist[n] = t_dist[n]
-        prev_vx[n] = vx
+        prev_vx[n] = speed
         terminated[n] = stopped
         truncated[n] = (not stopped) and steps[n] >= max_steps[n]
 

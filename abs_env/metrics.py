@@ -12,7 +12,8 @@ from abs_env.tires import TireModel
 from abs_env.vehicle.params import GRAVITY, VehicleParams
 
 STOP_SPEED = 0.1
-"""Speed (m/s) at which a stop is complete (SPEC §3, §8)."""
+"""Speed (m/s) at which a stop is complete (SPEC §3, §8); the environment compares the ground
+speed hypot(vx, vy), so that a car spinning across the road has not stopped."""
 
 
 def stopping_distance(distance: np.ndarray, vx: np.ndarray, onset: int = 0, stop_speed: float = STOP_SPEED) -> float:

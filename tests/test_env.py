@@ -187,3 +187,18 @@ def test_ppo_smoke_run_through_the_sb3_adapter():
     assert model.num_timesteps >= 2048
     action, _ = model.predict(venv.reset(), deterministic=True)
     assert action.shape == (4, 4)
+
+
+def test_a_car_sliding_sideways_has_not_stopped():
+    """Termination uses the ground speed: vx ≈ 0 while sliding sideways at 5 m/s is no stop."""
+    from abs_env.vehicle import layout as L
+
+    env = gym.make(ID, scenario="straight_dry", obs_mode="true")
+    env.reset(seed=0)
+    car = env.unwrapped.core.car
+    state = car.state
+    state[0, L.U], state[0, L.V] = 0.05, 5.0
+    state[0, L.OMEGA : L.OMEGA + 4] = 0.05 / 0.33
+    car.set_state(state)
+    *_, terminated, truncated, _ = env.step(np.zeros(4, dtype=np.float32))
+    assert not terminated and not truncated
