@@ -34,7 +34,7 @@ TRUE_KEYS = ("t", "x", "y", "psi", "vx", "vy", "r", "ax", "ay", "omega", "slip",
              "brake_torque", "distance", "mu")
 METRIC_KEYS = ("stopped", "stopping_distance", "ideal_distance", "efficiency", "slip_rmse", "lock_time", "max_yaw_rate_error",
                "lateral_deviation", "heading_change", "vx_rmse", "vy_rmse", "r_rmse", "slip_est_rmse", "Fx_rmse",
-               "Fyf_rmse", "Fyr_rmse", "duration", "nis_mean", "nees_mean")
+               "Fyf_rmse", "Fyr_rmse", "duration", "initial_speed", "nis_mean", "nees_mean")
 EST_ERROR_KEYS = ("vx_rmse", "vy_rmse", "r_rmse", "slip_est_rmse", "Fx_rmse", "Fyf_rmse", "Fyr_rmse")
 Y_CHANNELS = slice(AX, OMEGA + 4)  # the estimator's y = [ax, ay, r, ω×4] = sensor channels 0-6 (a view)
 
@@ -152,7 +152,7 @@ class ABSCore:
         self._prev_wheel = np.zeros((n, 4))  # wheel circumferential speed of the observed source, m/s
         self._wheel_scratch = np.zeros(4)
         self._prev_dist = np.zeros(n)
-        self._prev_vx = np.zeros(n)  # ground speed at the last step, m/s
+        self._prev_speed = np.zeros(n)  # ground speed at the last step, m/s
         self._steps = np.zeros(n, dtype=np.int64)
         self._max_steps = np.zeros(n, dtype=np.int64)
         self._acc = np.zeros((n, K.NA))
@@ -227,7 +227,7 @@ class ABSCore:
         self.estimator.reset(idx, vx0=wheel.mean(axis=1) * self.base_params.wheel_radius, omega0=wheel)
         self._driver(truth["t"])
         self._prev_dist[idx] = truth["distance"][idx]
-        self._prev_vx[idx] = np.hypot(truth["vx"][idx], truth["vy"][idx])
+        self._prev_speed[idx] = np.hypot(truth["vx"][idx], truth["vy"][idx])
         self._observe(idx, first=True)
 
     # ------------------------------------------------------------------ step
@@ -252,7 +252,7 @@ class ABSCore:
         e, std, w, p = self.est, self.est["std"], self.weights, self.base_params
         K.reward_and_bookkeeping(
             self._acc, self._reward, self._terminated, self._truncated, self._steps, self._max_steps,
-            self._prev_dist, self._prev_vx, self._normalised, self._action, self._demand, self._steer,
+            self._prev_dist, self._prev_speed, self._normalised, self._action, self._demand, self._steer,
             w.distance, w.lock, w.yaw, w.jerk, self.control_dt, p.wheelbase, self._understeer, GRAVITY,
             LOCK_SLIP, LOCK_SPEED, STOP_SPEED, self.estimator.has_covariance, self._rule_peak_slip, truth["rule"],
             truth["vx"], truth["vy"], truth["r"], truth["slip"], truth["Fx"], truth["Fy"], truth["distance"],
@@ -292,6 +292,7 @@ class ABSCore:
             "heading_change": np.abs(np.angle(np.exp(1j * (self.truth["psi"] - a[:, K.A_HEADING0])))),
             **{name: rms[:, j] for j, name in enumerate(EST_ERROR_KEYS)},
             "duration": self._steps * self.control_dt,
+            "initial_speed": a[:, K.A_SPEED0].copy(),
         }
         if self.estimator.has_covariance:
             out.update(nis_mean=a[:, K.A_NIS] / n_est, nees_mean=a[:, K.A_NEES] / n_est)

@@ -110,7 +110,7 @@ def observe(mode, first, rows, obs, wheel_prev, ws, dt, rw, iw,
 
 
 @njit(cache=True)
-def reward_and_bookkeeping(acc, reward, terminated, truncated, steps, max_steps, prev_dist, prev_vx, action, prev_action,
+def reward_and_bookkeeping(acc, reward, terminated, truncated, steps, max_steps, prev_dist, prev_speed, action, prev_action,
                            demand, steer, w_dist, w_lock, w_yaw, w_jerk, dt, wheelbase, understeer, g,
                            lock_slip, lock_speed, stop_speed, has_cov, peak_slip, rule,
                            t_vx, t_vy, t_r, t_slip, t_fx, t_fy, t_dist, t_x, t_y, t_psi,
@@ -142,7 +142,7 @@ def reward_and_bookkeeping(acc, reward, terminated, truncated, steps, max_steps,
         speed = math.hypot(vx, t_vy[n])  # ground speed: a car spinning across the road has not stopped
         stopped = speed < stop_speed
         if stopped and math.isnan(a[A_STOP]):
-            frac = min(max((prev_vx[n] - stop_speed) / max(prev_vx[n] - speed, 1e-12), 0.0), 1.0)
+            frac = min(max((prev_speed[n] - stop_speed) / max(prev_speed[n] - speed, 1e-12), 0.0), 1.0)
             onset = 0.0 if math.isnan(a[A_ONSET]) else a[A_ONSET]
             a[A_STOP] = prev_dist[n] + frac * (t_dist[n] - prev_dist[n]) - onset
         if fast and braking:
@@ -173,7 +173,7 @@ def reward_and_bookkeeping(acc, reward, terminated, truncated, steps, max_steps,
                 nees += ((e_fx[n, i] - t_fx[n, i]) / s_fx[n, i]) ** 2
             a[A_NEES] += nees
         prev_dist[n] = t_dist[n]
-        prev_vx[n] = speed
+        prev_speed[n] = speed
         terminated[n] = stopped
         truncated[n] = (not stopped) and steps[n] >= max_steps[n]
 
