@@ -16,6 +16,7 @@ $(STAMP): pyproject.toml
 
 run: $(STAMP)
 	$(BIN)/abs-env paper
+	$(BIN)/abs-env compare --preset quick
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -1,4 +1,4 @@
-"""The ``abs-env`` command line: ``paper``, ``bench``, ``validate``, ``params``, ``scenarios``, ``tires``."""
+"""The ``abs-env`` command line: ``paper``, ``compare``, ``bench``, ``validate``, ``params``, ``scenarios``, ``tires``."""
 
 from __future__ import annotations
 
@@ -15,6 +15,14 @@ def main(argv: list[str] | None = None) -> None:
     paper.add_argument("--seeds", type=int, default=3, help="noise seeds per estimator (default 3)")
     paper.add_argument("--out", type=Path, default=None, help="output folder (default runs/paper-<time>)")
     paper.add_argument("--tire", default="sti", help="tire model: sti, pac2002, burckhardt, dugoff")
+    comp = sub.add_parser("compare", help="controllers x estimators / obs modes x scenarios x seeds: CSV, table, plots")
+    comp.add_argument("--preset", choices=("quick", "full"), default="quick")
+    comp.add_argument("--controllers", help="comma-separated controller names (default: the preset's)")
+    comp.add_argument("--estimators", help="comma-separated estimator names")
+    comp.add_argument("--obs-modes", help="comma-separated observation modes (estimated, measured, true)")
+    comp.add_argument("--scenarios", help="comma-separated scenario names")
+    comp.add_argument("--seeds", type=int, help="seeds per cell")
+    comp.add_argument("--out", type=Path, default=None, help="output folder (default runs/compare-<time>)")
     sub.add_parser("bench", help="performance benchmarks (python -m abs_env.bench --help)", add_help=False)
     sub.add_parser("tires", help="peak mu, peak slip and stiffness per tire model and surface", add_help=False)
     sub.add_parser("params", help="the plant's parameter table (VehicleParams.paper_sedan)")
@@ -25,6 +33,24 @@ def main(argv: list[str] | None = None) -> None:
         from abs_env.bench import main as bench_main
 
         bench_main(rest)
+    elif args.command == "compare":
+        from agents.harness import PRESETS, compare
+
+        if rest:
+            parser.error(f"unrecognized arguments: {' '.join(rest)}")
+        preset = PRESETS[args.preset]
+
+        def pick(value, key):
+            return tuple(v for v in value.split(",") if v) if value else preset[key]
+
+        try:
+            out = compare(pick(args.controllers, "controllers"), pick(args.estimators, "estimators"),
+                          pick(args.obs_modes, "obs_modes"), pick(args.scenarios, "scenarios"),
+                          preset["seeds"] if args.seeds is None else args.seeds, args.out)
+        except ValueError as err:
+            parser.error(str(err))
+        print((out / "results.md").read_text())
+        print(f"Report written to {out}/ (results.csv, results.md, efficiency.png, traces.png)")
     elif args.command == "params":
         from abs_env.vehicle import VehicleParams
 

@@ -50,3 +50,24 @@ def test_bad_controller_names_and_parameters():
         make_controller("bang_bang")
     with pytest.raises(ValueError, match="target_slip"):
         make_controller("pi_slip", target_slip=0.9)
+
+
+def test_compare_harness_writes_csv_table_and_plots(tmp_path):
+    import csv
+
+    from abs_env.core import METRIC_KEYS
+    from agents.harness import compare
+
+    out = compare(["no_abs", "pi_slip"], ["srekf"], ["estimated"], ["straight_wet"], seeds=2, out_dir=tmp_path,
+                  progress=False)
+    with (out / "results.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 4
+    assert {"controller", "estimator", "obs_mode", "scenario", "seed", *METRIC_KEYS} <= set(rows[0])
+    eff = {r["controller"]: float(r["efficiency"]) for r in rows if r["seed"] == "0"}
+    assert eff["pi_slip"] > eff["no_abs"]
+    assert "| pi_slip | srekf | estimated |" in (out / "results.md").read_text()
+    for name in ("efficiency.png", "traces.png"):
+        assert (out / name).stat().st_size > 1000
+    with pytest.raises(ValueError, match="valid"):
+        compare(["bang_bang"], ["srekf"], ["estimated"], ["straight_wet"], seeds=1, out_dir=tmp_path)
