@@ -218,6 +218,7 @@ def _markdown(header: list[str], rows: list[list[str]]) -> list[str]:
 
 def run_report(out_dir: Path | None = None, tire: str = "sti", seeds: int = 3) -> Path:
     """Run the manoeuvre, print the key numbers and tables, write plots + summary under `out_dir`."""
+    from estimators import bench as estimator_bench
     from estimators import flops
 
     out_dir = out_dir or Path("runs") / f"paper-{_dt.datetime.now():%Y%m%d-%H%M%S}"
@@ -236,6 +237,8 @@ def run_report(out_dir: Path | None = None, tire: str = "sti", seeds: int = 3) -
     lines += _markdown(["estimator", *cols], [[name, *(f"{row[c]:.3g}" for c in cols)] for name, row in stops.items()])
     counted = flops.table()
     lines += ["", "## Counted flops per estimator step (paper: 38,569; Ray's EKF: 134,000)", "", flops.markdown(counted)]
+    lines += ["", "## Estimator timing (medians of 3 blocks; `abs-env bench estimator` for 7)", "",
+              estimator_bench.markdown(estimator_bench.run(repeats=3))]
     plot_estimates(estimator_run("srekf", 0, tire), out_dir / "paper_estimates.png",
                    "Paper manoeuvre: square-root EKF (observable variant) against the 16-DOF plant, seed 0")
     (out_dir / "summary.md").write_text("\n".join(lines) + "\n")
