@@ -30,7 +30,7 @@ bench: $(STAMP)
 # numba's on-disk cache tracks only the file a compiled function is defined in: after editing a
 # module that compiled code calls (tires, layouts, parameters), clear it.
 clean-cache:
-	find . -path ./$(VENV) -prune -o \( -name '*.nbi' -o -name '*.nbc' \) -print -delete
+	find . -path ./$(VENV) -prune -o \( -name '*.nbi' -o -name '*.nbc' \) -exec rm -f {} +
 
 clean: clean-cache
 	rm -rf $(VENV) runs .pytest_cache

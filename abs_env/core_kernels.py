@@ -7,7 +7,6 @@ Accumulator columns (``acc``): see the ``A_*`` constants.
 
 import math
 
-import numpy as np
 from numba import njit
 
 from abs_env import observation as O
@@ -18,7 +17,7 @@ A_EST_SQ = 14  # 14..20: vx, vy, r, slip, Fx, Fyf, Fyr squared errors
 NA = 21
 
 MODE_ESTIMATED, MODE_MEASURED, MODE_TRUE = 0, 1, 2
-_OBS_SCALE = np.concatenate([np.full(4, O.SCALES[n]) for n in O.WHEEL_FIELDS] + [[O.SCALES[n] for n in O.GLOBAL_FIELDS]])
+_OBS_SCALE = O.SCALE_VECTOR
 _S = O.SLICES
 SLIP0, FX0, WS0, WA0, TQ0, DM0 = (_S[k].start for k in O.WHEEL_FIELDS)
 VX, VY, YR, AXI, AYI, STI = (_S[k] for k in O.GLOBAL_FIELDS)

@@ -49,18 +49,7 @@ OBS_LIMIT = 10.0
 
 SLICES: dict[str, slice | int] = {name: slice(4 * k, 4 * k + 4) for k, name in enumerate(WHEEL_FIELDS)}
 SLICES.update({name: 4 * len(WHEEL_FIELDS) + k for k, name in enumerate(GLOBAL_FIELDS)})
-_SCALE_VECTOR = np.concatenate([np.full(4, SCALES[n]) for n in WHEEL_FIELDS] + [[SCALES[n] for n in GLOBAL_FIELDS]])
-
-
-def encode(values: dict[str, np.ndarray], out: np.ndarray) -> np.ndarray:
-    """Write physical `values` ((N, 4) per wheel, (N,) global) into the (N, OBS_SIZE) float32 `out`."""
-    for name in WHEEL_FIELDS:
-        out[:, SLICES[name]] = values[name]
-    for name in GLOBAL_FIELDS:
-        out[:, SLICES[name]] = values[name]
-    np.divide(out, _SCALE_VECTOR.astype(np.float32), out=out)
-    np.clip(out, -OBS_LIMIT, OBS_LIMIT, out=out)
-    return out
+SCALE_VECTOR = np.concatenate([np.full(4, SCALES[n]) for n in WHEEL_FIELDS] + [[SCALES[n] for n in GLOBAL_FIELDS]])
 
 
 def decode_obs(obs: np.ndarray) -> dict[str, np.ndarray]:
@@ -68,5 +57,5 @@ def decode_obs(obs: np.ndarray) -> dict[str, np.ndarray]:
     obs = np.asarray(obs, dtype=np.float64)
     if obs.shape[-1] != OBS_SIZE:
         raise ValueError(f"obs must have {OBS_SIZE} entries in its last axis, got shape {obs.shape}")
-    physical = obs * _SCALE_VECTOR
+    physical = obs * SCALE_VECTOR
     return {name: physical[..., SLICES[name]] for name in (*WHEEL_FIELDS, *GLOBAL_FIELDS)}

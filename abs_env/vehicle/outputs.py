@@ -45,12 +45,6 @@ def slip_of(v_wheel: float, rolling: float) -> float:
     return (v_wheel - rolling) / max(v_wheel, rolling, SLIP_SPEED_FLOOR)
 
 
-def braking_slip(v_wheel: np.ndarray, omega: np.ndarray, radius: float | np.ndarray) -> np.ndarray:
-    """Vectorised :func:`slip_of` for wheel-centre speeds v_wheel (m/s) and spins omega (rad/s)."""
-    rolling = radius * omega
-    return (v_wheel - rolling) / np.maximum(np.maximum(v_wheel, rolling), SLIP_SPEED_FLOOR)
-
-
 @njit(cache=True)
 def pack_one(n, S, DS, WK, T, MU, SURF, RULE, P, out):
     """Write the public truth of vehicle n into out[n] (NT columns)."""
