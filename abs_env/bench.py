@@ -1,4 +1,4 @@
-"""Performance benchmarks: ``python -m abs_env.bench plant|estimator|env`` (or ``abs-env bench ...``).
+"""Performance benchmarks: ``python -m abs_env.bench plant|estimator|env|rl`` (or ``abs-env bench ...``).
 
 Timings are medians over repeated runs on a warm (compiled) kernel; the machine is shared,
 so compare numbers from one run only.
@@ -131,7 +131,7 @@ def format_env(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-TARGETS = ("plant", "estimator", "env")
+TARGETS = ("plant", "estimator", "env", "rl")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -149,6 +149,10 @@ def main(argv: list[str] | None = None) -> None:
         print(estimator_bench.markdown(estimator_bench.run(repeats=args.repeats)))
     elif args.target == "env":
         print(format_env(bench_env(repeats=args.repeats)))
+    elif args.target == "rl":
+        from agents.bench_rl import bench_rl, format_rl
+
+        print(format_rl(bench_rl()))
 
 
 if __name__ == "__main__":

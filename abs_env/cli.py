@@ -1,4 +1,5 @@
-"""The ``abs-env`` command line: ``paper``, ``compare``, ``bench``, ``validate``, ``params``, ``scenarios``, ``tires``."""
+"""The ``abs-env`` command line: ``paper``, ``compare``, ``train``, ``evaluate``, ``bench``, ``validate``, ``params``,
+``scenarios``, ``tires``."""
 
 from __future__ import annotations
 
@@ -23,13 +24,20 @@ def main(argv: list[str] | None = None) -> None:
     comp.add_argument("--scenarios", help="comma-separated scenario names")
     comp.add_argument("--seeds", type=int, help="seeds per cell")
     comp.add_argument("--out", type=Path, default=None, help="output folder (default runs/compare-<time>)")
+    sub.add_parser("train", help="train a PPO or SAC braking policy (abs-env train --help)", add_help=False)
+    sub.add_parser("evaluate", help="a trained policy beside the classical controllers (abs-env evaluate --help)",
+                   add_help=False)
     sub.add_parser("bench", help="performance benchmarks (python -m abs_env.bench --help)", add_help=False)
     sub.add_parser("tires", help="peak mu, peak slip and stiffness per tire model and surface", add_help=False)
     sub.add_parser("params", help="the plant's parameter table (VehicleParams.paper_sedan)")
     sub.add_parser("scenarios", help="the named scenarios with their descriptions and longest duration")
     sub.add_parser("validate", help="plant validation against analytic physics (table of numbers)", add_help=False)
     args, rest = parser.parse_known_args(argv)
-    if args.command == "bench":
+    if args.command in ("train", "evaluate"):
+        from agents import rl_cli
+
+        getattr(rl_cli, args.command)(rest)
+    elif args.command == "bench":
         from abs_env.bench import main as bench_main
 
         bench_main(rest)

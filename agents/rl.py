@@ -1,0 +1,113 @@
+"""Reinforcement-learning braking agent with the common controller interface (SPEC §9).
+
+``RLAgent`` wraps a Stable-Baselines3 model and the observation statistics of the
+``VecNormalize`` it was trained under: ``predict`` takes the environment's raw observation
+(30,) or (N, 30) and returns torque actions in [-1, 1]; ``act`` takes the decoded observation
+(``abs_env.decode_obs``) and returns the brake torque command (4,) in N m, like every
+classical controller. ``load_pretrained()`` loads the policy shipped in ``agents/pretrained``.
+"""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+
+import numpy as np
+
+from abs_env import observation as O
+from abs_env.vehicle import VehicleParams
+
+BRAKE_MAX = VehicleParams.paper_sedan().brake_max  # N m per wheel: the torque action's full scale
+PRETRAINED_DIR = Path(__file__).with_name("pretrained")
+ALGOS = ("ppo", "sac")
+
+
+def _algo_class(algo: str):
+    from stable_baselines3 import PPO, SAC
+
+    classes = {"ppo": PPO, "sac": SAC}
+    if algo not in classes:
+        raise ValueError(f"unknown algo {algo!r}; valid: {', '.join(ALGOS)}")
+    return classes[algo]
+
+
+def _algo_of(model_path: Path) -> str:
+    """ppo or sac, from the algorithm parameters stored in an SB3 model file."""
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    try:
+        data, _, _ = load_from_zip_file(model_path, device="cpu", load_data=True)
+    except Exception as err:  # a zip SB3 cannot read: say which file
+        raise ValueError(f"model_path: {model_path} is not a Stable-Baselines3 model ({err})") from err
+    if "buffer_size" in data and "target_entropy" in data:
+        return "sac"
+    if "n_steps" in data and "clip_range" in data:
+        return "ppo"
+    raise ValueError(f"model_path: {model_path} is neither a PPO nor a SAC model; valid algos: {', '.join(ALGOS)}")
+
+
+class RLAgent:
+    """A trained SB3 policy acting on the environment's observation.
+
+    model: an SB3 algorithm (PPO or SAC); obs_rms: the ``VecNormalize.obs_rms`` it was trained
+    with (None if it was trained without observation normalisation); clip_obs and epsilon as
+    in ``VecNormalize``.
+    """
+
+    name = "rl"
+
+    def __init__(self, model, obs_rms=None, clip_obs: float = 10.0, epsilon: float = 1e-8) -> None:
+        self.model = model
+        self.obs_rms = obs_rms
+        self.clip_obs = float(clip_obs)
+        self.epsilon = float(epsilon)
+
+    @classmethod
+    def load(cls, model_path: str | Path, vecnormalize_path: str | Path | None = None, algo: str | None = None) -> "RLAgent":
+        """Load ``model.zip`` and its ``vecnormalize.pkl`` (default: the file of that name beside the model).
+
+        algo: ppo or sac; None reads it from the saved policy class.
+        """
+        model_path = Path(model_path)
+        if not model_path.is_file():
+            raise ValueError(f"model_path: no such file {model_path}")
+        model = _algo_class(algo or _algo_of(model_path)).load(model_path, device="cpu")
+        vn_path = Path(vecnormalize_path) if vecnormalize_path else model_path.with_name("vecnormalize.pkl")
+        if vecnormalize_path is not None and not vn_path.is_file():
+            raise ValueError(f"vecnormalize_path: no such file {vn_path}")
+        if not vn_path.is_file():
+            return cls(model)
+        with vn_path.open("rb") as f:
+            vn = pickle.load(f)
+        return cls(model, vn.obs_rms if vn.norm_obs else None, vn.clip_obs, vn.epsilon)
+
+    def reset(self) -> None:
+        """The policy is memoryless: nothing to forget."""
+
+    def normalise(self, obs: np.ndarray) -> np.ndarray:
+        """The observation as the policy saw it in training (VecNormalize's transform)."""
+        obs = np.asarray(obs, dtype=np.float32)
+        if self.obs_rms is None:
+            return obs
+        z = (obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon)
+        return np.clip(z, -self.clip_obs, self.clip_obs).astype(np.float32)
+
+    def predict(self, observation: np.ndarray, state=None, episode_start=None, deterministic: bool = True):
+        """SB3 policy interface: torque actions (4,) or (N, 4) in [-1, 1] and the (unused) state."""
+        action, _ = self.model.predict(self.normalise(observation), deterministic=deterministic)
+        return np.clip(action, -1.0, 1.0).astype(np.float32), state
+
+    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """Brake torque command (4,) in N m from the decoded observation (``abs_env.decode_obs``)."""
+        flat = np.zeros(O.OBS_SIZE)
+        for name, where in O.SLICES.items():
+            flat[where] = obs[name]
+        flat = np.clip(flat / O.SCALE_VECTOR, -O.OBS_LIMIT, O.OBS_LIMIT)
+        action = self.predict(flat)[0].astype(float)
+        return (action + 1.0) / 2.0 * BRAKE_MAX
+
+
+def load_pretrained(directory: str | Path = PRETRAINED_DIR) -> RLAgent:
+    """The policy shipped with the package (``agents/pretrained/model.zip`` + ``vecnormalize.pkl``)."""
+    return RLAgent.load(Path(directory) / "model.zip")
+

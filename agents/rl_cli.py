@@ -1,0 +1,90 @@
+"""``abs-env train`` and ``abs-env evaluate``: argument parsing over :mod:`agents.train` and :mod:`agents.rollout`."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime as _dt
+import shlex
+from pathlib import Path
+
+from agents.rl import ALGOS
+
+
+def train(argv: list[str]) -> None:
+    """``abs-env train --algo {ppo,sac} [--scenario S] [--timesteps N] [--seed K] ...``"""
+    from agents.train import EVAL_SCENARIOS, train as run
+
+    p = argparse.ArgumentParser(prog="abs-env train", description="Train a braking policy on the native vector env.")
+    p.add_argument("--algo", choices=ALGOS, default="ppo")
+    p.add_argument("--scenario", help="training scenario (default: the YAML's env_kwargs, 'random')")
+    p.add_argument("--timesteps", type=int, help="total environment steps (default: the YAML's n_timesteps)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--num-envs", type=int, help="parallel environments (default: the YAML's n_envs)")
+    p.add_argument("--hyperparams", type=Path, help="RL Zoo YAML file (default: agents/hyperparams/<algo>.yml)")
+    p.add_argument("--out", type=Path, help="run folder (default runs/train-<algo>-<scenario>-seed<seed>)")
+    p.add_argument("--resume", action="store_true", help="continue from the run folder's last checkpoint")
+    p.add_argument("--eval-freq", type=int, default=500_000, help="steps between evaluations (0: none)")
+    p.add_argument("--eval-seeds", type=int, default=2, help="seeds per evaluation scenario")
+    p.add_argument("--eval-scenarios", default=",".join(EVAL_SCENARIOS), help="comma-separated scenario names")
+    p.add_argument("--checkpoint-freq", type=int, default=1_000_000, help="steps between checkpoints (0: none)")
+    p.add_argument("--threads", type=int, default=1, help="torch and numba threads")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = p.parse_args(argv)
+    try:
+        out = run(args.algo, args.scenario, args.timesteps, args.seed, args.num_envs, args.out, args.resume,
+                  args.hyperparams, args.eval_freq, args.eval_seeds, _names(args.eval_scenarios), args.checkpoint_freq,
+                  not args.no_progress, "abs-env train " + shlex.join(argv), args.threads)
+    except ValueError as err:
+        p.error(str(err))
+    print(f"Model written to {out}/model.zip (vecnormalize.pkl, best_model.zip, checkpoints/, tb/, evaluations.csv)")
+
+
+def _names(value: str) -> tuple[str, ...]:
+    return tuple(v for v in value.split(",") if v)
+
+
+def evaluate(argv: list[str]) -> None:
+    """``abs-env evaluate [--model PATH] [--controllers a,b] [--scenarios a,b] [--seeds N] ...``"""
+    from agents.controllers import CONTROLLERS
+    from agents.harness import PRESETS, markdown, run_cell
+    from agents.rl import load_pretrained, RLAgent
+    from agents.rollout import run_episodes, threads_limited
+
+    full = PRESETS["full"]
+    classical = [c for c in CONTROLLERS if c != RLAgent.name]
+    p = argparse.ArgumentParser(prog="abs-env evaluate",
+                                description="A trained policy beside the classical controllers, per scenario.")
+    p.add_argument("--model", type=Path, help="model.zip (vecnormalize.pkl beside it; default: the shipped policy)")
+    p.add_argument("--controllers", default=",".join(classical), help="classical controllers beside it ('' for none)")
+    p.add_argument("--scenarios", default=",".join(full["scenarios"]), help="comma-separated scenario names")
+    p.add_argument("--seeds", type=int, default=full["seeds"], help="seeds per scenario")
+    p.add_argument("--estimator", default="srekf")
+    p.add_argument("--obs-mode", default="estimated", choices=("estimated", "measured", "true"))
+    p.add_argument("--out", type=Path, help="output folder (default runs/evaluate-<time>)")
+    args = p.parse_args(argv)
+    if args.seeds < 1:
+        p.error("--seeds must be >= 1")
+    controllers, scenarios = _names(args.controllers), _names(args.scenarios)
+    bad = [c for c in controllers if c not in CONTROLLERS]
+    if bad:
+        p.error(f"--controllers: unknown {bad}; valid: {', '.join(classical)}")
+    try:
+        agent = RLAgent.load(args.model) if args.model else load_pretrained()
+        seeds = range(args.seeds)
+        rows = [r for sc in scenarios for r in run_episodes(agent, sc, seeds, args.estimator, args.obs_mode)]
+        with threads_limited(1):  # a few environments per cell: threads would cost more than they give
+            for c in controllers:
+                rows += [r for sc in scenarios for r in run_cell(c, args.estimator, args.obs_mode, sc, seeds)[0]]
+    except ValueError as err:
+        p.error(str(err))
+    out = args.out or Path("runs") / f"evaluate-{_dt.datetime.now():%Y%m%d-%H%M%S}"
+    out.mkdir(parents=True, exist_ok=True)
+    table = markdown(rows)
+    (out / "results.md").write_text(table)
+    with (out / "results.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    print(table)
+    print(f"Report written to {out}/ (results.csv, results.md)")

@@ -1,0 +1,226 @@
+"""Training of PPO / SAC braking policies on the native vector environment (``abs-env train``).
+
+Hyperparameters come from the RL Zoo style YAML shipped in ``agents/hyperparams/<algo>.yml``
+(the section ``abs_env/ABS-v0``; the same file drives ``python -m rl_zoo3.train``). A run
+folder holds:
+
+- ``model.zip`` and ``vecnormalize.pkl``: the final policy and its observation statistics;
+- ``best_model.zip`` and ``best_vecnormalize.pkl``: the best one by the evaluation score;
+- ``checkpoints/``: model and VecNormalize every ``checkpoint_freq`` steps (``--resume`` goes on from the last);
+- ``tb/``: TensorBoard logs (training statistics and the evaluation metrics);
+- ``evaluations.csv``: per evaluation and scenario the mean efficiency and worst lock time;
+- ``config.yml``: the hyperparameters, environment keyword arguments and the command.
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import yaml
+from stable_baselines3.common.callbacks import BaseCallback
+
+import abs_env
+from agents.rl import ALGOS, RLAgent, _algo_class
+from agents.rollout import evaluate, score, threads_limited
+
+HYPERPARAMS_DIR = Path(__file__).with_name("hyperparams")
+ZOO_KEYS = ("n_envs", "n_timesteps", "normalize", "env_kwargs")  # handled here, not passed to the algorithm
+SCHEDULED = ("learning_rate", "clip_range")
+EVAL_SCENARIOS = ("straight_dry", "straight_wet", "straight_snow", "straight_ice", "braking_in_turn", "split_mu",
+                  "mu_jump_high_low", "mu_jump_low_high")
+
+
+def hyperparams_path(algo: str) -> Path:
+    """The shipped YAML file of an algorithm (ppo or sac)."""
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algo {algo!r}; valid: {', '.join(ALGOS)}")
+    return HYPERPARAMS_DIR / f"{algo}.yml"
+
+
+def load_hyperparams(algo: str, path: str | Path | None = None) -> dict[str, Any]:
+    """The ``abs_env/ABS-v0`` section (or ``default``) of an RL Zoo hyperparameter YAML file."""
+    path = Path(path) if path else hyperparams_path(algo)
+    with path.open() as f:
+        sections = yaml.safe_load(f)
+    if not isinstance(sections, dict):
+        raise ValueError(f"{path}: expected a mapping of env ids to hyperparameters")
+    section = sections.get(abs_env.ENV_ID, sections.get("default"))
+    if not isinstance(section, dict):
+        raise ValueError(f"{path}: no {abs_env.ENV_ID!r} (or 'default') section")
+    return dict(section)
+
+
+def _schedule(value):
+    """RL Zoo schedules: ``lin_<x>`` decays linearly from x to 0; numbers stay constant."""
+    if isinstance(value, str):
+        match = re.fullmatch(r"lin_([0-9.eE+-]+)", value)
+        if not match:
+            raise ValueError(f"schedule {value!r}: expected a number or 'lin_<number>'")
+        start = float(match.group(1))
+        return lambda progress_remaining: progress_remaining * start
+    return value
+
+
+def algorithm_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
+    """The YAML section as keyword arguments of the SB3 algorithm (RL Zoo conventions)."""
+    kwargs = {k: v for k, v in hp.items() if k not in ZOO_KEYS}
+    for key in SCHEDULED:
+        if key in kwargs:
+            kwargs[key] = _schedule(kwargs[key])
+    if isinstance(kwargs.get("policy_kwargs"), str):
+        import torch
+
+        kwargs["policy_kwargs"] = eval(kwargs["policy_kwargs"], {"__builtins__": {}, "dict": dict, "nn": torch.nn})
+    if isinstance(kwargs.get("train_freq"), list):
+        kwargs["train_freq"] = tuple(kwargs["train_freq"])
+    return kwargs
+
+
+def _normalize_kwargs(hp: dict[str, Any]) -> dict[str, Any] | None:
+    value = hp.get("normalize", False)
+    if value is False:
+        return None
+    kwargs = {} if value is True else (eval(value, {"__builtins__": {}, "dict": dict}) if isinstance(value, str) else dict(value))
+    kwargs.setdefault("gamma", hp.get("gamma", 0.99))
+    return kwargs
+
+
+class BrakingEval(BaseCallback):
+    """Evaluation callback: every ``freq`` steps, deterministic episodes of the current policy on
+    named scenarios; logs mean efficiency and worst lock time per scenario (TensorBoard
+    ``eval/<scenario>/...`` and ``evaluations.csv``) and keeps the best model by ``rollout.score``."""
+
+    def __init__(self, out: Path, freq: int, scenarios: Sequence[str], seeds: Sequence[int], env_kwargs: dict) -> None:
+        super().__init__()
+        self.out, self.freq, self.scenarios, self.seeds = out, int(freq), tuple(scenarios), tuple(seeds)
+        self.env_kwargs = {k: v for k, v in env_kwargs.items() if k in ("tire", "estimator", "obs_mode")}
+        self.best = -np.inf
+        self.next_at = 0
+
+    def _on_training_start(self) -> None:
+        self.next_at = self.num_timesteps + self.freq
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.next_at:
+            self.next_at += self.freq
+            self.run()
+        return True
+
+    def run(self) -> float:
+        """Evaluate now; returns the score."""
+        vn = self.model.get_vec_normalize_env()
+        agent = RLAgent(self.model) if vn is None else RLAgent(self.model, vn.obs_rms if vn.norm_obs else None,
+                                                               vn.clip_obs, vn.epsilon)
+        rows = evaluate(agent, self.scenarios, self.seeds, **self.env_kwargs)
+        value = score(rows)
+        path = self.out / "evaluations.csv"
+        new = not path.exists()
+        with path.open("a", newline="") as f:
+            writer = csv.writer(f)
+            if new:
+                writer.writerow(["timesteps", "scenario", "efficiency", "lock_time", "score"])
+            for sc in self.scenarios:
+                g = [r for r in rows if r["scenario"] == sc]
+                eff, lock = float(np.mean([r["efficiency"] for r in g])), float(max(r["lock_time"] for r in g))
+                self.logger.record(f"eval/{sc}/efficiency", eff)
+                self.logger.record(f"eval/{sc}/lock_time", lock)
+                writer.writerow([self.num_timesteps, sc, f"{eff:.4f}", f"{lock:.3f}", f"{value:.4f}"])
+        self.logger.record("eval/score", value)
+        print(f"[eval] {self.num_timesteps} steps: score {value:.4f}", flush=True)
+        if value > self.best:
+            self.best = value
+            self.model.save(self.out / "best_model.zip")
+            if vn is not None:
+                vn.save(str(self.out / "best_vecnormalize.pkl"))
+        return value
+
+
+def _last_checkpoint(folder: Path) -> tuple[Path, Path | None, int] | None:
+    found = []
+    for p in folder.glob("rl_model_*_steps.zip"):
+        m = re.fullmatch(r"rl_model_(\d+)_steps\.zip", p.name)
+        if m:
+            found.append((int(m.group(1)), p))
+    if not found:
+        return None
+    steps, model = max(found)
+    vn = folder / f"rl_model_vecnormalize_{steps}_steps.pkl"
+    return model, (vn if vn.exists() else None), steps
+
+
+def train(algo: str = "ppo", scenario: str | None = None, timesteps: int | None = None, seed: int = 0,
+          num_envs: int | None = None, out: str | Path | None = None, resume: bool = False,
+          hyperparams: str | Path | None = None, eval_freq: int = 500_000, eval_seeds: int = 2,
+          eval_scenarios: Sequence[str] = EVAL_SCENARIOS, checkpoint_freq: int = 1_000_000,
+          progress: bool = True, command: str | None = None, threads: int = 1) -> Path:
+    """Train a policy; returns the run folder (default ``runs/train-<algo>-<scenario>-seed<seed>``).
+
+    scenario, timesteps, num_envs: override the YAML's ``env_kwargs.scenario``, ``n_timesteps``
+    and ``n_envs``; resume: continue from the last checkpoint in the run folder up to the
+    same total; eval_freq, checkpoint_freq: in environment steps (0 disables); threads: torch
+    and numba threads (1 suits small batches on a shared machine).
+    """
+    cls = _algo_class(algo)
+    hp = load_hyperparams(algo, hyperparams)
+    env_kwargs = dict(hp.get("env_kwargs") or {})
+    if scenario is not None:
+        env_kwargs["scenario"] = scenario
+    total = int(timesteps if timesteps is not None else hp["n_timesteps"])
+    n_envs = int(num_envs if num_envs is not None else hp.get("n_envs", 1))
+    for name, value in (("timesteps", total), ("num_envs", n_envs), ("threads", threads)):
+        if value < 1:
+            raise ValueError(f"{name} must be >= 1, got {value}")
+    if eval_freq < 0 or checkpoint_freq < 0:
+        raise ValueError("eval_freq and checkpoint_freq must be >= 0 (0 disables)")
+    with threads_limited(threads):
+        return _run(cls, hp, algo, env_kwargs, total, n_envs, seed, Path(out) if out else None, resume, eval_freq,
+                    range(1000, 1000 + eval_seeds), tuple(eval_scenarios), checkpoint_freq, progress, command)
+
+
+def _run(cls, hp, algo, env_kwargs, total, n_envs, seed, out, resume, eval_freq, eval_seeds, eval_scenarios,
+         checkpoint_freq, progress, command) -> Path:
+    """The body of :func:`train`, with validated arguments."""
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from abs_env.sb3 import make_vec_env
+
+    out = out if out else Path("runs") / f"train-{algo}-{env_kwargs.get('scenario', 'straight_dry')}-seed{seed}"
+    out.mkdir(parents=True, exist_ok=True)
+    venv = make_vec_env(num_envs=n_envs, seed=seed, **env_kwargs)
+    norm = _normalize_kwargs(hp)
+    last = _last_checkpoint(out / "checkpoints") if resume else None
+    if resume and last is None:
+        raise ValueError(f"resume: no checkpoint in {out / 'checkpoints'}")
+    if last is not None:
+        model_path, vn_path, done = last
+        if norm is not None:
+            venv = VecNormalize.load(str(vn_path), venv) if vn_path else VecNormalize(venv, **norm)
+        model = cls.load(model_path, env=venv, device="cpu", tensorboard_log=str(out / "tb"))
+        print(f"resuming from {model_path} ({done} steps)", flush=True)
+    else:
+        if norm is not None:
+            venv = VecNormalize(venv, **norm)
+        model = cls(env=venv, seed=seed, device="cpu", verbose=0, tensorboard_log=str(out / "tb"), **algorithm_kwargs(hp))
+        done = 0
+    (out / "config.yml").write_text(yaml.safe_dump({
+        "algo": algo, "hyperparams": hp, "env_kwargs": env_kwargs, "timesteps": total, "num_envs": n_envs,
+        "seed": seed, "command": command or " ".join(sys.argv)}, sort_keys=False))
+    callbacks = []
+    if checkpoint_freq:
+        callbacks.append(CheckpointCallback(max(1, checkpoint_freq // n_envs), str(out / "checkpoints"),
+                                            save_vecnormalize=norm is not None))
+    if eval_freq:
+        callbacks.append(BrakingEval(out, eval_freq, eval_scenarios, eval_seeds, env_kwargs))
+    model.learn(max(0, total - done), callback=CallbackList(callbacks), progress_bar=progress,
+                reset_num_timesteps=last is None, tb_log_name=algo)
+    model.save(out / "model.zip")
+    if norm is not None:
+        model.get_vec_normalize_env().save(str(out / "vecnormalize.pkl"))
+    venv.close()
+    return out
