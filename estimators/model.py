@@ -10,6 +10,18 @@ Transition over one period ``T``, linearised about the current yaw-rate estimate
 [0, φ I]]``, ``b = T G Tb``. Measurements ``y = [ax, ay, r, ω_fl..ω_rr] = C X + Dv v``
 (``ax = dvx/dt - vy r``, ``ay = dvy/dt + vx r``), ``Bw`` and ``Dv`` diagonal.
 
+Held wheels (both variants). The wheel equation ``Iw dω/dt = Rw Fx - Tb`` holds while the
+wheel turns: the measured ``Tb`` is the torque the brake can transmit (pressure x pad
+friction). A brake cannot turn a wheel backwards; once the wheel stops it holds it with
+whatever torque balances ``Rw Fx`` (static pad friction, at most ``Tb``), so that torque
+is unknown and the wheel equation says nothing about ``Fx``. The transition is therefore
+``ω[k+1] = max(ω[k] + T (Rw Fx[k] - Tb) / Iw, 0)``, linearised at the estimate like the rest
+of the model: where the free prediction is negative (the brake stops the wheel within the
+period, or holds a locked wheel), the row of ω is zero in ``A`` and ``b`` (ω[k+1] = 0 plus
+process noise, independent of ``Fx``), and a locked wheel's force is then estimated from
+``ax``, ``ay`` and ``r`` alone. Without this the measured torque of a locked wheel, larger
+than the one transmitted, biases its ``Fx`` and, through ``ax``, every other wheel's.
+
 Velocity link (``observable`` variant, SPEC §5). With the paper's measurements nothing
 measured depends on vx or vy (observability rank 11 of 13, null space e_vx, e_vy). The
 ``observable`` variant appends six pseudo-measurements of value known from the inputs:
@@ -29,8 +41,14 @@ measured depends on vx or vy (observability rank 11 of 13, null space e_vx, e_vy
 * per axle, the linear cornering relation ``Fyf = Cαf (δ - (vy + Lf r)/V̄x)``,
   ``Fyr = -Cαr (vy - Lr r)/V̄x`` with ``Cα = cornering_stiffness * Fz_static(axle)``,
   ``V̄x = max(v̂x, v_min)``; std ``Fz(axle) * (link_lat_std + link_lat_gain * ρ²)`` with
-  ``ρ = |F̂y| / (μ_max Fz(axle))`` the lateral force utilisation. This link makes vy
-  observable on straight roads as well.
+  ``ρ = |F̂y| / (μ_max Fz(axle))`` the lateral force utilisation, plus
+  ``Fz(axle) * link_lat_slip_gain * e`` with ``e`` the larger slip excess
+  ``max(|ŝ| - link_slip_range, 0)`` of the axle's two wheels (combined slip: a tire that
+  uses its friction longitudinally has little cornering stiffness left, and a locked wheel
+  slides, its lateral force set by the sliding direction rather than by ``Cα``). This link
+  makes vy observable on straight roads as well. With locked wheels on an axle, ``ay`` and
+  ``r`` alone cannot separate that axle's lateral force from its left/right ``Fx``
+  difference, so a cornering link that stayed on there would bias both.
 
 Both relations hold only near zero slip, which their state-dependent noise expresses.
 """
@@ -61,7 +79,7 @@ _qa, _qr, _qw = IDX["accel_noise"], IDX["yaw_accel_noise"], IDX["wheel_accel_noi
 _vmin, _cs, _ca = IDX["slip_v_min"], IDX["slip_stiffness"], IDX["cornering_stiffness"]
 _lv, _ls, _lg, _lrng = IDX["link_speed_std"], IDX["link_slip_std"], IDX["link_slip_gain"], IDX["link_slip_range"]
 _lf = IDX["link_force_gain"]
-_lat, _latg = IDX["link_lat_std"], IDX["link_lat_gain"]
+_lat, _latg, _lats = IDX["link_lat_std"], IDX["link_lat_gain"], IDX["link_lat_slip_gain"]
 
 
 @njit(cache=True)
@@ -105,8 +123,11 @@ def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
         C[0, 7 + j] = fx_vx[j]
         C[1, 7 + j] = fx_vy[j]
     for i in range(4):
-        A[3 + i, 7 + i] = T * Rw / Iw
-        b[3 + i] = -T * Tb[i] / Iw
+        if X[3 + i] + T * (Rw * X[7 + i] - Tb[i]) / Iw < 0.0:  # held wheel (module docstring)
+            A[3 + i, 3 + i] = 0.0
+        else:
+            A[3 + i, 7 + i] = T * Rw / Iw
+            b[3 + i] = -T * Tb[i] / Iw
     sq = np.sqrt(T)
     Bw[0, 0] = prm[_qa] * sq
     Bw[1, 1] = prm[_qa] * sq
@@ -131,6 +152,7 @@ def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
     vc = np.empty(4, X.dtype)
     c_, s_, kf = wheel_heading_speeds(X[0], X[1], X[2], steer, Lf, Lr, Tf, Tr, vc)
     dr = (kf - Tf * c_, kf + Tf * c_, -Tr, Tr)
+    axle_excess = np.zeros(2, X.dtype)
     for i in range(4):
         row = 7 + i
         front = i < 2
@@ -143,6 +165,7 @@ def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
         C[row, 7 + i] = -vbar / (prm[_cs] * Fz)
         s_hat = slip_ratio(vc[i], Rw * y_meas[3 + i], vmin)[0]
         excess = max(abs(s_hat) - prm[_lrng], 0.0)
+        axle_excess[i // 2] = max(axle_excess[i // 2], excess)
         rho = abs(X[7 + i]) / (prm[_mu] * Fz)
         Dv[row, row] = prm[_lv] + vbar * (prm[_ls] + prm[_lg] * excess + prm[_lf] * rho * rho)
         y[row] = 0.0
@@ -155,7 +178,7 @@ def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
         C[row, 1] = Ca / vx_bar
         C[row, 2] = (Lf if j == 0 else -Lr) * Ca / vx_bar
         rho = abs(X[11 + j]) / (prm[_mu] * Fz)
-        Dv[row, row] = Fz * (prm[_lat] + prm[_latg] * rho * rho)
+        Dv[row, row] = Fz * (prm[_lat] + prm[_latg] * rho * rho + prm[_lats] * axle_excess[j])
         y[row] = Ca * steer if j == 0 else 0.0
 
 

@@ -43,6 +43,7 @@ _RANGES: tuple[tuple[str, float, float], ...] = (
     ("link_force_gain", 0.0, 1e3),
     ("link_lat_std", 0.0, 10.0),
     ("link_lat_gain", 0.0, 1e3),
+    ("link_lat_slip_gain", 0.0, 1e3),
 )
 
 
@@ -78,8 +79,10 @@ class EstimatorParams:
     the linear tire range, ``link_slip_gain`` [1] its growth with the estimated slip beyond
     ``link_slip_range`` [1], ``link_force_gain`` [1] its growth with the squared force
     utilisation ``|Fx| / (mu_max Fz)``, ``link_lat_std`` [1] the std of the lateral link as a
-    fraction of axle load and ``link_lat_gain`` [1] its growth with the squared lateral
-    force utilisation.
+    fraction of axle load, ``link_lat_gain`` [1] its growth with the squared lateral
+    force utilisation and ``link_lat_slip_gain`` [1] its growth, in axle loads, per unit of
+    the axle's larger slip beyond ``link_slip_range`` (default as ``link_slip_gain``: on a
+    locked axle the lateral link is about five axle loads wide, i.e. off).
     """
 
     m: float = 1301.0
@@ -111,6 +114,7 @@ class EstimatorParams:
     link_force_gain: float = 0.1
     link_lat_std: float = 1.0
     link_lat_gain: float = 0.5
+    link_lat_slip_gain: float = 5.0
 
     def __post_init__(self) -> None:
         for name, lo, hi in _RANGES:

@@ -10,10 +10,10 @@ from estimators.base import STD0_MOTION
 PRIOR_MEAN = np.array([20.0, 0.0, 0.0, 60.6, 60.6, 60.6, 60.6, 1500, 1500, 1000, 1000, 0.0, 0.0])
 
 
-def prior(est, N):
+def prior(est, N, mean=PRIOR_MEAN):
     std0 = np.concatenate([STD0_MOTION, est.force_std])
-    est.reset(vx0=PRIOR_MEAN[0], omega0=PRIOR_MEAN[3:7], Fx0=PRIOR_MEAN[7:11])
-    return np.tile(PRIOR_MEAN, (N, 1)), np.tile(std0, (N, 1))
+    est.reset(vx0=mean[0], omega0=mean[3:7], Fx0=mean[7:11])
+    return np.tile(mean, (N, 1)), np.tile(std0, (N, 1))
 
 
 def run(est, X, Y, Tb, steer):
@@ -49,11 +49,15 @@ def test_consistency_on_own_model():
     conservative. Whiteness: pooled sample autocorrelation of each innovation channel at
     lags 1-3 is N(0, 1/(M K')) under H0 (innovations normalised by their ensemble std per
     step); Bonferroni over 21 tests.
+
+    The own model's free forces random-walk the wheel spins by a few hundred rad/s in 3 s;
+    they start at 1000 rad/s so that no wheel stops: a held wheel (``estimators.model``) is
+    the model's one nonlinearity, which this exactness test leaves out.
     """
     M, K = 200, 300
     params = E.EstimatorParams(force_std_fraction=0.25)
     est = E.SquareRootEKF(params, variant="paper", num_vehicles=M)
-    mean, std0 = prior(est, M)
+    mean, std0 = prior(est, M, np.concatenate([PRIOR_MEAN[:3], [1000.0] * 4, PRIOR_MEAN[7:]]))
     Tb, steer = np.full((M, 4), 500.0), np.full(M, 0.02)
     X, Y = E.simulate_model(mean, std0, K, Tb, steer, params=params, seed=13)
     nees, nis, innov, _ = run(est, X, Y, Tb, steer)

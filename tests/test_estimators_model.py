@@ -1,0 +1,45 @@
+"""The estimator's model matrices: held wheels and the combined-slip width of the lateral link."""
+
+import numpy as np
+
+import estimators as E
+
+P = E.EstimatorParams()
+T = 0.01
+
+
+def model(omega, Fx, Tb, vx=20.0):
+    """Matrices of the observable variant for one vehicle at speed vx with the given wheel states."""
+    X = np.array([[vx, 0.0, 0.0, *omega, *Fx, 0.0, 0.0]])
+    y = np.array([[0.0, 0.0, 0.0, *omega]])
+    return E.linear_model(X, np.array([Tb]), y, 0.0, P, T, "observable")
+
+
+def test_wheel_row_while_turning_and_while_held():
+    # fl, fr roll (the brake only slows them); rl is locked (measured torque above Rw Fx);
+    # rr is stopped within the period by a torque larger than Rw Fx + Iw ω / T
+    omega = [60.0, 60.0, 0.0, 0.5]
+    Fx = [1500.0, 1500.0, 1000.0, 1000.0]
+    Tb = [700.0, 700.0, 700.0, 700.0]
+    A, b, *_ = (m[0] for m in model(omega, Fx, Tb))
+    for i in (0, 1):
+        row = np.zeros(13)
+        row[3 + i], row[7 + i] = 1.0, T * P.Rw / P.Iw
+        np.testing.assert_array_equal(A[3 + i], row)
+        assert b[3 + i] == -T * Tb[i] / P.Iw
+    for i in (2, 3):
+        assert np.all(A[3 + i] == 0.0) and b[3 + i] == 0.0, i
+    # a stopped wheel whose force exceeds the brake torque spins up: the wheel equation again
+    A, b, *_ = (m[0] for m in model([60.0, 60.0, 0.0, 0.0], Fx, [700.0, 700.0, 200.0, 200.0]))
+    assert A[5, 9] == T * P.Rw / P.Iw and b[5] == -T * 200.0 / P.Iw
+
+
+def test_lateral_link_opens_when_an_axle_slides():
+    Fx = [1500.0, 1500.0, 1000.0, 1000.0]
+    rolling = model([60.0, 60.0, 60.0, 60.0], Fx, [0.0] * 4, vx=19.8)[4][0]
+    locked = model([60.0, 60.0, 0.0, 60.0], Fx, [0.0] * 4, vx=19.8)[4][0]
+    loads = 2.0 * P.wheel_loads[[0, 2]]
+    assert locked[11, 11] == rolling[11, 11]  # the front axle is unaffected
+    excess = 1.0 - P.link_slip_range
+    np.testing.assert_allclose(locked[12, 12] - rolling[12, 12], loads[1] * P.link_lat_slip_gain * excess)
+    assert rolling[12, 12] < 1.1 * loads[1] * (P.link_lat_std + P.link_lat_gain)
