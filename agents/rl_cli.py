@@ -29,12 +29,15 @@ def train(argv: list[str]) -> None:
     p.add_argument("--eval-scenarios", default=",".join(EVAL_SCENARIOS), help="comma-separated scenario names")
     p.add_argument("--checkpoint-freq", type=int, default=1_000_000, help="steps between checkpoints (0: none)")
     p.add_argument("--threads", type=int, default=1, help="torch and numba threads")
+    p.add_argument("--imitate", help="first fit the policy to this classical controller's actions (PPO only)")
+    p.add_argument("--imitate-steps", type=int, default=200_000, help="environment steps of imitation data")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
     try:
         out = run(args.algo, args.scenario, args.timesteps, args.seed, args.num_envs, args.out, args.resume,
                   args.hyperparams, args.eval_freq, args.eval_seeds, _names(args.eval_scenarios), args.checkpoint_freq,
-                  not args.no_progress, "abs-env train " + shlex.join(argv), args.threads)
+                  not args.no_progress, "abs-env train " + shlex.join(argv), args.threads, args.imitate,
+                  args.imitate_steps)
     except ValueError as err:
         p.error(str(err))
     print(f"Model written to {out}/model.zip (vecnormalize.pkl, best_model.zip, checkpoints/, tb/, evaluations.csv)")

@@ -95,8 +95,10 @@ class BrakingEval(BaseCallback):
     named scenarios; logs mean efficiency and worst lock time per scenario (TensorBoard
     ``eval/<scenario>/...`` and ``evaluations.csv``) and keeps the best model by ``rollout.score``."""
 
-    def __init__(self, out: Path, freq: int, scenarios: Sequence[str], seeds: Sequence[int], env_kwargs: dict) -> None:
+    def __init__(self, out: Path, freq: int, scenarios: Sequence[str], seeds: Sequence[int], env_kwargs: dict,
+                 at_start: bool = False) -> None:
         super().__init__()
+        self.at_start = at_start
         self.out, self.freq, self.scenarios, self.seeds = out, int(freq), tuple(scenarios), tuple(seeds)
         self.env_kwargs = {k: v for k, v in env_kwargs.items() if k in ("tire", "estimator", "obs_mode")}
         self.best = -np.inf
@@ -104,6 +106,8 @@ class BrakingEval(BaseCallback):
 
     def _on_training_start(self) -> None:
         self.next_at = self.num_timesteps + self.freq
+        if self.at_start:
+            self.run()
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self.next_at:
@@ -157,13 +161,16 @@ def train(algo: str = "ppo", scenario: str | None = None, timesteps: int | None 
           num_envs: int | None = None, out: str | Path | None = None, resume: bool = False,
           hyperparams: str | Path | None = None, eval_freq: int = 500_000, eval_seeds: int = 2,
           eval_scenarios: Sequence[str] = EVAL_SCENARIOS, checkpoint_freq: int = 1_000_000,
-          progress: bool = True, command: str | None = None, threads: int = 1) -> Path:
+          progress: bool = True, command: str | None = None, threads: int = 1, imitate: str | None = None,
+          imitate_steps: int = 200_000) -> Path:
     """Train a policy; returns the run folder (default ``runs/train-<algo>-<scenario>-seed<seed>``).
 
     scenario, timesteps, num_envs: override the YAML's ``env_kwargs.scenario``, ``n_timesteps``
     and ``n_envs``; resume: continue from the last checkpoint in the run folder up to the
     same total; eval_freq, checkpoint_freq: in environment steps (0 disables); threads: torch
-    and numba threads (1 suits small batches on a shared machine).
+    and numba threads (1 suits small batches on a shared machine); imitate: a classical
+    controller whose actions the new policy is first fitted to (``agents.imitation``, PPO only)
+    over imitate_steps environment steps.
     """
     cls = _algo_class(algo)
     hp = load_hyperparams(algo, hyperparams)
@@ -179,11 +186,12 @@ def train(algo: str = "ppo", scenario: str | None = None, timesteps: int | None 
         raise ValueError("eval_freq and checkpoint_freq must be >= 0 (0 disables)")
     with threads_limited(threads):
         return _run(cls, hp, algo, env_kwargs, total, n_envs, seed, Path(out) if out else None, resume, eval_freq,
-                    range(1000, 1000 + eval_seeds), tuple(eval_scenarios), checkpoint_freq, progress, command)
+                    range(1000, 1000 + eval_seeds), tuple(eval_scenarios), checkpoint_freq, progress, command,
+                    imitate, imitate_steps)
 
 
 def _run(cls, hp, algo, env_kwargs, total, n_envs, seed, out, resume, eval_freq, eval_seeds, eval_scenarios,
-         checkpoint_freq, progress, command) -> Path:
+         checkpoint_freq, progress, command, imitate, imitate_steps) -> Path:
     """The body of :func:`train`, with validated arguments."""
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     from stable_baselines3.common.vec_env import VecNormalize
@@ -208,15 +216,21 @@ def _run(cls, hp, algo, env_kwargs, total, n_envs, seed, out, resume, eval_freq,
             venv = VecNormalize(venv, **norm)
         model = cls(env=venv, seed=seed, device="cpu", verbose=0, tensorboard_log=str(out / "tb"), **algorithm_kwargs(hp))
         done = 0
+        if imitate:
+            from agents.imitation import clone, collect
+
+            obs, actions = collect(imitate, imitate_steps, n_envs, seed, **env_kwargs)
+            print(f"imitation of {imitate}: {len(obs)} samples, mse {clone(model, obs, actions, seed=seed):.4g}", flush=True)
     (out / "config.yml").write_text(yaml.safe_dump({
         "algo": algo, "hyperparams": hp, "env_kwargs": env_kwargs, "timesteps": total, "num_envs": n_envs,
-        "seed": seed, "command": command or " ".join(sys.argv)}, sort_keys=False))
+        "seed": seed, "imitate": imitate, "imitate_steps": imitate_steps if imitate else None,
+        "command": command or " ".join(sys.argv)}, sort_keys=False))
     callbacks = []
     if checkpoint_freq:
         callbacks.append(CheckpointCallback(max(1, checkpoint_freq // n_envs), str(out / "checkpoints"),
                                             save_vecnormalize=norm is not None))
     if eval_freq:
-        callbacks.append(BrakingEval(out, eval_freq, eval_scenarios, eval_seeds, env_kwargs))
+        callbacks.append(BrakingEval(out, eval_freq, eval_scenarios, eval_seeds, env_kwargs, at_start=bool(imitate)))
     model.learn(max(0, total - done), callback=CallbackList(callbacks), progress_bar=progress,
                 reset_num_timesteps=last is None, tb_log_name=algo)
     model.save(out / "model.zip")

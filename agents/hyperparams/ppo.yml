@@ -3,7 +3,7 @@
 # weights are the defaults. gamma 0.995: a 2 s horizon, most of a stop on dry asphalt.
 abs_env/ABS-v0:
   n_envs: 32
-  n_timesteps: !!float 1.2e7
+  n_timesteps: !!float 5e6
   policy: 'MlpPolicy'
   normalize: true
   env_kwargs:
@@ -13,9 +13,9 @@ abs_env/ABS-v0:
   batch_size: 2048
   gamma: 0.995
   gae_lambda: 0.95
-  n_epochs: 10
-  learning_rate: !!float 3e-4
+  n_epochs: 5
+  learning_rate: !!float 1e-4
   ent_coef: 0.0
-  clip_range: 0.2
+  clip_range: 0.1
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.5)"
+  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-2.5)"
