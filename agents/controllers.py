@@ -126,8 +126,12 @@ class PISlip(Controller):
     def reset(self) -> None:
         self.integral = np.zeros(4)
 
+    def target(self, obs: dict[str, np.ndarray]) -> np.ndarray | float:
+        """The slip set-point of this period (4,) or scalar."""
+        return self.loop.target_slip
+
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        error = self.loop.target_slip - np.asarray(obs["slip"])
+        error = self.target(obs) - np.asarray(obs["slip"])
         scale = self.loop.scale(obs)
         base = self.loop.radius * np.asarray(obs["Fx"]) + scale * self.kp * error
         trial = self.integral + error * self.loop.dt
@@ -136,6 +140,64 @@ class PISlip(Controller):
         free = (raw == limited) | (np.sign(error) != np.sign(raw - limited))  # integrate unless it winds up
         self.integral = np.where(free, trial, self.integral)
         return self.loop.finish(obs, base + scale * self.ki * self.integral)
+
+
+class ExtremumSeeking(PISlip):
+    """Extremum seeking of the optimal slip per wheel, on top of the PI slip loop.
+
+    The set-point λ* exp(±a) carries a square dither (``dither`` a in log slip, ``frequency``
+    Hz) that excites the tyre. Exponential moving statistics (time constant ``window``, s) of
+    the observed slip λ̂ and friction use μ̂ = F̂x / Fz (Fz: static load plus the longitudinal
+    transfer m ax h / 2L from the measured ax) give the slope of the friction curve and its
+    elasticity e = (dμ/dλ) λ / μ: about 1 in the linear range, 0 at the peak, < 0 beyond it. ln λ* moves
+    at ``gain`` e (1/s), clipped to ±gain, within [slip_min, slip_max], while the loop regulates
+    (mean slip within 30 % of λ*) and the dither shows in the slip: up the curve towards
+    the peak on any surface, which is never told. Searching in log slip lets one rate cover
+    ice (peak λ ≈ 0.01) and dry asphalt (λ ≈ 0.15) alike.
+    """
+
+    name = "extremum_seeking"
+
+    def __init__(self, target_slip: float = 0.12, dither: float = 0.15, frequency: float = 5.0, gain: float = 1.0,
+                 window: float = 0.15, slip_min: float = 0.005, slip_max: float = 0.3, **pi) -> None:
+        for key, value in dict(dither=dither, frequency=frequency, gain=gain, window=window).items():
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{key} must be a finite number > 0, got {value}")
+        if not 0.0 < slip_min < target_slip < slip_max <= 0.5:
+            raise ValueError(f"need 0 < slip_min < target_slip < slip_max <= 0.5, got {slip_min}, {target_slip}, {slip_max}")
+        self.dither, self.frequency, self.gain, self.window = float(dither), float(frequency), float(gain), float(window)
+        self.log_range = (np.log(slip_min), np.log(slip_max))
+        super().__init__(target_slip=target_slip, **pi)
+
+    def reset(self) -> None:
+        super().reset()
+        self.log_slip = np.full(4, np.log(self.loop.target_slip))
+        self.moments = None  # E[λ], E[F], E[λ²], E[λF] per wheel
+        self.time = 0.0
+
+    def target(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        slip = np.asarray(obs["slip"], dtype=float)
+        transfer = _P.mass * float(obs["ax"]) * _P.cg_height / (2.0 * _P.wheelbase)  # N, > 0 onto the rear
+        load = _P.static_wheel_loads + transfer * np.array([-1.0, -1.0, 1.0, 1.0])
+        force = np.asarray(obs["Fx"], dtype=float) / np.maximum(load, 0.1 * _P.static_wheel_loads)
+        sample = np.stack([slip, force, slip * slip, slip * force])
+        if self.moments is None:
+            self.moments = sample
+        dt = self.loop.dt
+        self.moments += dt / (dt + self.window) * (sample - self.moments)
+        mean_slip, mean_force, slip_sq, cross = self.moments
+        var = slip_sq - mean_slip**2
+        centre = np.exp(self.log_slip)
+        regulating = np.abs(mean_slip / centre - 1.0) < 0.3  # not during the brake-apply transient
+        excited = regulating & (var > (0.25 * self.dither * centre) ** 2)
+        if float(obs["vx"]) >= self.loop.cutoff_speed:
+            slope = (cross - mean_slip * mean_force) / np.where(excited, var, 1.0)
+            elasticity = slope * mean_slip / np.maximum(np.abs(mean_force), 1e-3)
+            self.log_slip += np.where(excited, self.gain * dt * np.clip(elasticity, -1.0, 1.0), 0.0)
+            np.clip(self.log_slip, *self.log_range, out=self.log_slip)
+        sign = 1.0 if np.sin(2.0 * np.pi * self.frequency * self.time) >= 0.0 else -1.0
+        self.time += dt
+        return np.exp(self.log_slip + self.dither * sign)
 
 
 class SlidingMode(Controller):
@@ -158,7 +220,114 @@ class SlidingMode(Controller):
         return self.loop.finish(obs, torque)
 
 
-CONTROLLERS = {c.name: c for c in (NoABS, PISlip, SlidingMode, FeedbackLinearisation)}
+class RuleBasedABS(Controller):
+    """Bosch-style rule-based ABS: eight phases per wheel on wheel-acceleration thresholds.
+
+    Signals: peripheral wheel acceleration a_w = Rw dω/dt (m/s², < 0 decelerating) and the slip
+    against the controller's own reference speed v_ref (the fastest wheel, falling at most at the
+    measured deceleration plus ``ref_margin`` m/s²): λ = 1 - Rw ω / v_ref. The estimator's speed
+    is not used, as in a production unit. Phases (``research/control_and_rl.md`` §2.1):
+
+    1 build (at ``build_rate``, up to the driver's demand) until a_w < -a → 2 hold until λ > λ1
+    (back to 1 if a_w recovers above -a first) → 3 release while a_w < -a →
+    4 hold (a_w rising; after ``hold_time``, once a_w < +a: more release while λ > λ1) →
+    5 build while a_w > +A → 6 hold while a_w > +a → 7 stepped build (``step_rate`` on one
+    period in ``step_period``) until a_w < -a → 8 release (no slip condition) while a_w < -a → 4.
+
+    a_w is the observed wheel acceleration low-passed with time constant ``accel_filter`` (s).
+    a_minus, a_plus, a_big: the thresholds -a, +a, +A in m/s²; slip_threshold λ1 [-];
+    release_rate, build_rate, step_rate: torque rates in N m/s (release scaled up by a_w / -a
+    when the wheel decelerates harder than -a); hold_time in s; step_period in periods.
+    """
+
+    name = "rule_based"
+
+    def __init__(self, a_minus: float = 20.0, a_plus: float = 3.0, a_big: float = 40.0, slip_threshold: float = 0.12,
+                 release_rate: float = 8000.0, build_rate: float = 20000.0, step_rate: float = 30000.0,
+                 hold_time: float = 0.03, step_period: int = 3, ref_margin: float = 0.6, accel_filter: float = 0.01,
+                 cutoff_speed: float = 3.0, dt: float = 0.01) -> None:
+        values = dict(a_minus=a_minus, a_plus=a_plus, a_big=a_big, release_rate=release_rate, build_rate=build_rate,
+                      step_rate=step_rate, hold_time=hold_time, ref_margin=ref_margin, accel_filter=accel_filter, dt=dt)
+        for key, value in values.items():
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{key} must be a finite number > 0, got {value}")
+        if not a_plus < a_big:
+            raise ValueError(f"a_plus ({a_plus}) must be below a_big ({a_big})")
+        if not 0.01 <= slip_threshold <= 0.5:
+            raise ValueError(f"slip_threshold must be in [0.01, 0.5], got {slip_threshold}")
+        if not (isinstance(step_period, int) and step_period >= 1):
+            raise ValueError(f"step_period must be an integer >= 1, got {step_period!r}")
+        self.a_minus, self.a_plus, self.a_big = -float(a_minus), float(a_plus), float(a_big)
+        self.slip_threshold, self.hold_time, self.step_period = float(slip_threshold), float(hold_time), step_period
+        self.release_rate, self.build_rate, self.step_rate = float(release_rate), float(build_rate), float(step_rate)
+        self.ref_margin, self.cutoff_speed, self.dt = float(ref_margin), float(cutoff_speed), float(dt)
+        self.alpha = dt / (dt + accel_filter)
+        self.reset()
+
+    def reset(self) -> None:
+        self.phase = np.ones(4, dtype=int)
+        self.torque = np.zeros(4)
+        self.timer = np.zeros(4)
+        self.accel = np.zeros(4)
+        self.v_ref = None
+
+    def _reference_speed(self, wheel_speed: np.ndarray, ax: float) -> float:
+        fastest = float(np.max(wheel_speed))
+        if self.v_ref is None:
+            self.v_ref = fastest
+        self.v_ref = max(fastest, self.v_ref - (max(-ax, 0.0) + self.ref_margin) * self.dt)
+        return self.v_ref
+
+    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        demand = np.asarray(obs["demand"], dtype=float)
+        speed = np.asarray(obs["wheel_speed"], dtype=float)
+        v_ref = self._reference_speed(speed, float(obs["ax"]))
+        if v_ref < self.cutoff_speed:
+            self.phase[:] = 1
+            self.torque = demand.copy()
+            return demand
+        self.accel += self.alpha * (np.asarray(obs["wheel_accel"], dtype=float) - self.accel)
+        slip = 1.0 - speed / v_ref
+        for i in range(4):
+            self._advance(i, self.accel[i], slip[i], demand[i])
+        self.torque = np.minimum(self.torque, demand)
+        return self.torque.copy()
+
+    def _advance(self, i: int, a: float, slip: float, demand: float) -> None:
+        """One period of wheel i's phase machine: update the phase, then apply its valve action."""
+        phase, dt = self.phase[i], self.dt
+        self.timer[i] += dt
+        new = phase
+        if phase == 1 and a < self.a_minus:
+            new = 2
+        elif phase == 2 and (slip > self.slip_threshold or a > self.a_minus):
+            new = 3 if slip > self.slip_threshold else 1
+        elif phase in (3, 8) and a > self.a_minus:
+            new = 4
+        elif phase == 4:
+            if a > self.a_big:
+                new = 5
+            elif a < self.a_plus and self.timer[i] > self.hold_time:
+                new = 3 if slip > self.slip_threshold else 7
+        elif phase == 5 and a < self.a_big:
+            new = 6
+        elif phase == 6 and a < self.a_plus:
+            new = 7
+        elif phase == 7 and a < self.a_minus:
+            new = 8
+        if new != phase:
+            self.phase[i], self.timer[i] = new, 0.0
+        if new == 1:
+            self.torque[i] = min(self.torque[i] + self.build_rate * dt, demand)
+        elif new in (3, 8):  # deeper wheel deceleration, faster release
+            self.torque[i] = max(self.torque[i] - self.release_rate * max(a / self.a_minus, 1.0) * dt, 0.0)
+        elif new == 5:
+            self.torque[i] += self.build_rate * dt
+        elif new == 7 and round(self.timer[i] / dt) % self.step_period == 0:
+            self.torque[i] += self.step_rate * dt
+
+
+CONTROLLERS = {c.name: c for c in (NoABS, RuleBasedABS, PISlip, SlidingMode, FeedbackLinearisation, ExtremumSeeking)}
 
 
 def make_controller(name: str, **kwargs) -> Controller:

@@ -24,7 +24,8 @@ from abs_env.scenarios import REGISTRY
 from agents.controllers import CONTROLLERS, make_controller
 
 PRESETS = {
-    "quick": {"controllers": ("no_abs", "pi_slip", "sliding_mode", "feedback_linearisation"),
+    "quick": {"controllers": ("no_abs", "rule_based", "pi_slip", "sliding_mode", "feedback_linearisation",
+                              "extremum_seeking"),
               "estimators": ("srekf",), "obs_modes": ("estimated", "true"),
               "scenarios": ("straight_dry", "straight_wet", "split_mu"), "seeds": 2},
     "full": {"controllers": tuple(CONTROLLERS), "estimators": ("srekf",), "obs_modes": ("estimated", "true"),
@@ -57,6 +58,40 @@ def run_cell(controller: str, estimator: str, obs_mode: str, scenario: str, seed
     head = {"controller": controller, "estimator": estimator, "obs_mode": obs_mode, "scenario": scenario}
     out = [{**head, "seed": int(s), **r} for s, r in zip(seeds, results)]
     return out, ({k: np.array(v) for k, v in rows.items()} if rows is not None else None)
+
+
+def recovery_time(trace: dict[str, np.ndarray], new_surface: str, tire: str = "sti", hold: float = 1.0,
+                  window: float = 0.2, fraction: float = 0.95) -> float:
+    """Seconds from the moment every wheel is on `new_surface` until the vehicle's deceleration
+    (true ax, `window`-s moving mean) reaches `fraction` of that surface's ideal deceleration
+    g μ_peak (SPEC §8: tyre model at static load) and stays there for `hold` s (or to the stop).
+
+    trace: per-step arrays "t" (s), "ax" (m/s²), "mu" (N, 4) road μ under each wheel, "vx" (m/s).
+    NaN if the wheels never reach the surface or the deceleration never settles.
+    """
+    from abs_env.road import SURFACE_NAMES, SURFACES
+    from abs_env.tires import get_tire
+    from abs_env.vehicle import VehicleParams
+
+    if new_surface not in SURFACES:
+        raise ValueError(f"unknown surface {new_surface!r}; valid: {', '.join(SURFACES)}")
+    loads = VehicleParams.paper_sedan().static_wheel_loads
+    peak = float(get_tire(tire).peak(float(loads.mean()), SURFACES[new_surface], SURFACE_NAMES.index(new_surface))[1])
+    target = fraction * 9.80665 * peak
+    t, decel = np.asarray(trace["t"]), -np.asarray(trace["ax"])
+    on = np.flatnonzero(np.all(np.isclose(np.asarray(trace["mu"]), SURFACES[new_surface]), axis=1))
+    if on.size == 0:
+        return float("nan")
+    dt = float(t[1] - t[0])
+    n = max(int(round(window / dt)), 1)
+    mean = np.convolve(decel, np.ones(n) / n, mode="full")[: len(decel)]  # trailing mean
+    moving = np.asarray(trace["vx"]) > 3.0
+    ok = (mean >= target) | ~moving
+    span = int(round(hold / dt))
+    for k in range(on[0], len(t)):
+        if ok[k: k + span].all():
+            return float(t[k] - t[on[0]])
+    return float("nan")
 
 
 def compare(controllers: Sequence[str], estimators: Sequence[str], obs_modes: Sequence[str], scenarios: Sequence[str],

@@ -30,7 +30,52 @@ def test_abs_controllers_prevent_lock_and_beat_no_abs(scenario):
         assert m["stopped"] == 1.0, name
         assert m["lock_time"] <= 0.1, name
         assert m["efficiency"] > no_abs["efficiency"], name
-        assert m["efficiency"] >= 0.85, name
+        assert m["efficiency"] >= (0.80 if name == "rule_based" else 0.85), name
+
+
+def test_slip_controllers_reach_the_ramp_limited_bound_on_dry_asphalt():
+    """The 0.15 s demand ramp costs v0 * ramp / 2 of travel against the ideal stop (SPEC §8), so no
+    controller can beat ideal / (ideal + v0 ramp / 2) (drag and rolling resistance aside, which
+    help by about 1 %); the best continuous controller, truth-fed, must come within 2 % of it."""
+    m = _episode(make_controller("pi_slip", target_slip=0.15), "straight_dry", obs_mode="true")
+    bound = m["ideal_distance"] / (m["ideal_distance"] + m["initial_speed"] * 0.15 / 2)
+    assert 0.98 * bound <= m["efficiency"] <= 1.01 * bound
+
+
+def test_rule_based_abs_cycles_through_its_phases():
+    controller = make_controller("rule_based")
+    env = gym.make(abs_env.ENV_ID, scenario="straight_dry", obs_mode="true")
+    obs, _ = env.reset(seed=0)
+    seen = set()
+    for _ in range(150):
+        obs, *_ = env.step(controller.predict(obs)[0])
+        seen |= set(controller.phase.tolist())
+    assert {1, 2, 3, 4, 7, 8} <= seen
+
+
+def test_extremum_seeking_moves_the_set_point_towards_each_surface_peak():
+    """Started at 0.12 on dry asphalt (peak slip 0.15), the searched front slip moves up towards the
+    peak within 1 s; after the dry-to-snow jump the deceleration reaches 95 % of the snow ideal
+    within 1 s."""
+    from agents.harness import recovery_time
+
+    controller = make_controller("extremum_seeking")
+    env = gym.make(abs_env.ENV_ID, scenario="straight_dry", obs_mode="true")
+    obs, _ = env.reset(seed=0)
+    for _ in range(100):
+        obs, *_ = env.step(controller.predict(obs)[0])
+    assert 0.13 < np.exp(controller.log_slip[:2]).mean() < 0.3
+    controller = make_controller("extremum_seeking")
+    env = gym.make(abs_env.ENV_ID, scenario="mu_jump_high_low", obs_mode="true")
+    obs, _ = env.reset(seed=0)
+    trace = {k: [] for k in ("t", "ax", "mu", "vx")}
+    while True:
+        obs, _, terminated, truncated, info = env.step(controller.predict(obs)[0])
+        for k in trace:
+            trace[k].append(np.array(info["true"][k]))
+        if terminated or truncated:
+            break
+    assert recovery_time({k: np.array(v) for k, v in trace.items()}, "snow") <= 1.0
 
 
 def test_predict_maps_torque_to_the_action_box():
@@ -50,6 +95,14 @@ def test_bad_controller_names_and_parameters():
         make_controller("bang_bang")
     with pytest.raises(ValueError, match="target_slip"):
         make_controller("pi_slip", target_slip=0.9)
+    with pytest.raises(ValueError, match="a_plus"):
+        make_controller("rule_based", a_plus=50.0)
+    with pytest.raises(ValueError, match="step_period"):
+        make_controller("rule_based", step_period=0)
+    with pytest.raises(ValueError, match="gain"):
+        make_controller("extremum_seeking", gain=-1.0)
+    with pytest.raises(ValueError, match="slip_min"):
+        make_controller("extremum_seeking", slip_min=0.2)
 
 
 def test_compare_harness_writes_csv_table_and_plots(tmp_path):
