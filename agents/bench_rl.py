@@ -2,8 +2,8 @@
 
 For each algorithm, the shipped hyperparameters (``agents/hyperparams/<algo>.yml``) train for
 a fixed number of steps after a warm-up; a ``VecEnvWrapper`` times every ``reset`` and
-``step`` of the environment (the batched core, VecMonitor and VecNormalize), so the rest is the
-algorithm: policy inference, buffers and gradient updates. One torch and one numba thread.
+``step`` of the environment (the batched core and VecMonitor), so the rest is the
+algorithm: policy inference, VecNormalize, buffers and gradient updates. One torch and one numba thread.
 """
 
 from __future__ import annotations

@@ -1,0 +1,165 @@
+"""RL braking agents: hyperparameter files, training, save/load, the shipped policy, RL Zoo, CLI, bench."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import abs_env
+from abs_env.scenarios import REGISTRY
+from agents.rl import ALGOS, BRAKE_MAX, PRETRAINED_DIR, RLAgent, load_pretrained
+from agents.rollout import run_episodes, threads_limited
+from agents.train import algorithm_kwargs, hyperparams_path, load_hyperparams, train
+
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """Small batches: one numba and one torch thread (threads only add synchronisation here)."""
+    with threads_limited(1):
+        yield
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    """A tiny PPO run: 2 x 1024 steps, one evaluation, checkpoints, on straight_dry."""
+    out = tmp_path_factory.mktemp("train")
+    train("ppo", scenario="straight_dry", timesteps=1024, num_envs=8, out=out, eval_freq=512, eval_seeds=1,
+          eval_scenarios=("straight_dry",), checkpoint_freq=512, progress=False)
+    return out
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_hyperparams_parse_and_build_a_model(algo):
+    from agents.rl import _algo_class
+    from abs_env.sb3 import make_vec_env
+
+    hp = load_hyperparams(algo)
+    assert hp["env_kwargs"]["scenario"] == "random" and hp["n_timesteps"] > 0 and hp["normalize"] is True
+    kwargs = algorithm_kwargs(hp)
+    assert kwargs["policy_kwargs"]["net_arch"] == [64, 64]
+    model = _algo_class(algo)(env=make_vec_env(num_envs=2, **hp["env_kwargs"]), device="cpu", **kwargs)
+    assert model.gamma == hp["gamma"]
+
+
+def test_bad_algo_and_bad_file_are_rejected(tmp_path):
+    with pytest.raises(ValueError, match="valid: ppo, sac"):
+        hyperparams_path("dqn")
+    bad = tmp_path / "bad.yml"
+    bad.write_text("CartPole-v1: {n_envs: 1}\n")
+    with pytest.raises(ValueError, match="abs_env/ABS-v0"):
+        load_hyperparams("ppo", bad)
+    with pytest.raises(ValueError, match="model_path"):
+        RLAgent.load(tmp_path / "missing.zip")
+
+
+def test_smoke_training_gives_a_loadable_model(smoke_run):
+    for name in ("model.zip", "vecnormalize.pkl", "best_model.zip", "best_vecnormalize.pkl", "config.yml",
+                 "evaluations.csv"):
+        assert (smoke_run / name).is_file(), name
+    assert list((smoke_run / "checkpoints").glob("rl_model_*_steps.zip"))
+    assert list((smoke_run / "tb").rglob("events.out.tfevents.*"))
+    agent = RLAgent.load(smoke_run / "model.zip")
+    assert agent.obs_rms is not None
+    rows = run_episodes(agent, "straight_dry", [0])
+    assert np.isfinite(rows[0]["stopping_distance"]) and rows[0]["efficiency"] >= 0.0
+
+
+def test_resume_continues_to_the_total(smoke_run):
+    out = train("ppo", scenario="straight_dry", timesteps=1536, num_envs=8, out=smoke_run, resume=True,
+                eval_freq=0, checkpoint_freq=0, progress=False)
+    assert RLAgent.load(out / "model.zip").model.num_timesteps >= 1536
+
+
+def test_save_then_load_gives_identical_actions(smoke_run, tmp_path):
+    agent = RLAgent.load(smoke_run / "model.zip")
+    agent.model.save(tmp_path / "model.zip")
+    (tmp_path / "vecnormalize.pkl").write_bytes((smoke_run / "vecnormalize.pkl").read_bytes())
+    again = RLAgent.load(tmp_path / "model.zip")
+    obs = np.random.default_rng(0).normal(0.0, 1.0, (64, 30)).astype(np.float32)
+    np.testing.assert_array_equal(agent.predict(obs)[0], again.predict(obs)[0])
+
+
+def test_act_is_predict_in_newton_metres(smoke_run):
+    agent = RLAgent.load(smoke_run / "model.zip")
+    obs = np.random.default_rng(1).uniform(-1.0, 1.0, 30).astype(np.float32)
+    torque = agent.act(abs_env.decode_obs(obs))
+    np.testing.assert_allclose(torque, (agent.predict(obs)[0] + 1.0) / 2.0 * BRAKE_MAX, rtol=1e-5)
+
+
+class _Checked:
+    """Wraps a policy and asserts that its inputs and outputs are finite and in range."""
+
+    def __init__(self, policy):
+        self.policy = policy
+
+    def predict(self, obs, deterministic=True):
+        assert np.isfinite(obs).all()
+        action, state = self.policy.predict(obs, deterministic=deterministic)
+        assert np.isfinite(action).all() and np.abs(action).max() <= 1.0
+        return action, state
+
+
+def test_pretrained_policy_is_small_and_drives_every_scenario():
+    size = sum(p.stat().st_size for p in PRETRAINED_DIR.iterdir() if p.is_file())
+    assert size <= 2 * 1024 * 1024
+    agent = load_pretrained()
+    assert agent.name == "rl" and agent.obs_rms is not None
+    agent.reset()
+    for name in REGISTRY:
+        row = run_episodes(_Checked(agent), name, [0])[0]
+        assert all(np.isfinite(v) for k, v in row.items() if isinstance(v, float)), name
+
+
+def test_rl_zoo_trains_with_the_shipped_yaml(tmp_path):
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", abs_env.ENV_ID, "--gym-packages", "abs_env",
+           "--conf-file", str(hyperparams_path("ppo")), "-n", "128", "--hyperparams", "n_envs:2", "n_steps:64",
+           "batch_size:64", "--env-kwargs", "scenario:'straight_dry'", "--eval-freq", "-1", "--seed", "0",
+           "-f", str(tmp_path)]
+    subprocess.run(cmd, check=True, capture_output=True, cwd=tmp_path, env={**os.environ, "NUMBA_NUM_THREADS": "1"},
+                   timeout=300)
+    run = tmp_path / "ppo" / "abs_env-ABS-v0_1"
+    agent = RLAgent.load(run / "abs_env-ABS-v0.zip", run / "abs_env-ABS-v0" / "vecnormalize.pkl")
+    assert agent.predict(np.zeros(30, dtype=np.float32))[0].shape == (4,)
+
+
+def test_cli_train_and_evaluate(tmp_path, capsys):
+    from abs_env.cli import main
+
+    main(["train", "--algo", "sac", "--scenario", "straight_dry", "--timesteps", "256", "--num-envs", "4",
+          "--out", str(tmp_path / "sac"), "--eval-freq", "0", "--checkpoint-freq", "0", "--no-progress"])
+    assert (tmp_path / "sac" / "model.zip").is_file()
+    main(["evaluate", "--model", str(tmp_path / "sac" / "model.zip"), "--controllers", "no_abs",
+          "--scenarios", "straight_dry", "--seeds", "1", "--out", str(tmp_path / "eval")])
+    out = capsys.readouterr().out
+    assert "| rl | srekf | estimated |" in out and "| no_abs |" in out
+    with pytest.raises(SystemExit):
+        main(["train", "--algo", "dqn"])
+    with pytest.raises(SystemExit):
+        main(["evaluate", "--controllers", "nonsense"])
+
+
+def test_bench_rl_reports_fps_and_env_share():
+    from agents.bench_rl import bench_rl, format_rl
+
+    rows = bench_rl(("sac",), {"sac": 256})
+    assert rows[0]["fps"] > 0 and 0.0 < rows[0]["env_share"] < 1.0
+    assert "frames / s" in format_rl(rows)
+
+
+def test_imitation_fits_a_classical_controller():
+    from stable_baselines3 import PPO
+
+    from abs_env.sb3 import make_vec_env
+    from agents.imitation import clone, collect
+
+    obs, actions = collect("sliding_mode", 4000, 8, seed=0, scenario="straight_wet")
+    assert obs.shape == (4000, 30) and actions.shape == (4000, 4) and np.abs(actions).max() <= 1.0
+    model = PPO("MlpPolicy", make_vec_env(num_envs=2, scenario="straight_wet"), device="cpu", seed=0)
+    before = float(np.mean((model.predict(obs, deterministic=True)[0] - actions) ** 2))
+    after = clone(model, obs, actions, epochs=30)
+    assert after < 0.2 * before
+    with pytest.raises(ValueError, match="noise"):
+        collect("sliding_mode", 10, 1, seed=0, noise=2.0)
