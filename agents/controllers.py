@@ -327,7 +327,16 @@ class RuleBasedABS(Controller):
             self.torque[i] += self.step_rate * dt
 
 
-CONTROLLERS = {c.name: c for c in (NoABS, RuleBasedABS, PISlip, SlidingMode, FeedbackLinearisation, ExtremumSeeking)}
+def _pretrained_rl(**kwargs):
+    """The shipped RL policy (``agents/pretrained``), loaded on first use (torch and SB3 only then)."""
+    from agents.rl import load_pretrained
+
+    return load_pretrained(**kwargs)
+
+
+_pretrained_rl.name = "rl"
+CLASSICAL = (NoABS, RuleBasedABS, PISlip, SlidingMode, FeedbackLinearisation, ExtremumSeeking)
+CONTROLLERS = {c.name: c for c in (*CLASSICAL, _pretrained_rl)}
 
 
 def make_controller(name: str, **kwargs) -> Controller:

@@ -22,6 +22,7 @@ from abs_env.core import METRIC_KEYS
 from abs_env.estimation import ESTIMATORS
 from abs_env.scenarios import REGISTRY
 from agents.controllers import CONTROLLERS, make_controller
+from agents.rollout import threads_limited
 
 PRESETS = {
     "quick": {"controllers": ("no_abs", "rule_based", "pi_slip", "sliding_mode", "feedback_linearisation",
@@ -112,7 +113,8 @@ def compare(controllers: Sequence[str], estimators: Sequence[str], obs_modes: Se
     traces: dict[str, dict[str, np.ndarray]] = {}
     for controller, estimator, obs_mode, scenario in tqdm(cells, desc="compare", unit="cell", disable=not progress):
         want_trace = estimator == estimators[0] and obs_mode == obs_modes[0] and scenario == scenarios[0]
-        cell, trace = run_cell(controller, estimator, obs_mode, scenario, range(seeds), trace=want_trace)
+        with threads_limited(1):  # a few environments per cell: threads cost more than they give
+            cell, trace = run_cell(controller, estimator, obs_mode, scenario, range(seeds), trace=want_trace)
         rows += cell
         if trace is not None:
             traces[controller] = trace

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import abs_env
-from agents.controllers import CONTROLLERS, NoABS, make_controller
+from agents.controllers import CLASSICAL, NoABS, make_controller
 
 
 def _episode(controller, scenario, obs_mode="estimated", seed=0):
@@ -23,9 +23,7 @@ def _episode(controller, scenario, obs_mode="estimated", seed=0):
 def test_abs_controllers_prevent_lock_and_beat_no_abs(scenario):
     no_abs = _episode(NoABS(), scenario)
     assert no_abs["lock_time"] > 1.0
-    for name in CONTROLLERS:
-        if name == "no_abs":
-            continue
+    for name in (c.name for c in CLASSICAL[1:]):
         m = _episode(make_controller(name), scenario)
         assert m["stopped"] == 1.0, name
         assert m["lock_time"] <= 0.1, name
