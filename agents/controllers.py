@@ -55,13 +55,52 @@ class NoABS(Controller):
         return np.array(obs["demand"], dtype=float)
 
 
+class YawControl:
+    """Yaw-moment control on split friction, on top of any torque law (steering held or not).
+
+    The yaw-rate error e = r - r_ref against the driver's intent r_ref = vx δ / (L + K vx² / g)
+    (K: understeer gradient, rad/g), less a dead band of ±``deadband`` rad/s for model error,
+    and its integral, the heading error, set a corrective torque
+    M = k_heading ∫e + k_rate e (N m) taken off the wheels of the side that yaws the car: the
+    left wheels while the car turns left too much (M > 0), the right ones otherwise. The
+    slip-controlled side keeps braking at its peak; the other side gives up what keeps the car
+    straight. k_heading: N m/rad; k_rate: N m/(rad/s); 0 and 0 switch it off.
+    """
+
+    def __init__(self, k_heading: float = 50000.0, k_rate: float = 20000.0, deadband: float = 0.03,
+                 understeer: float = 0.0207, dt: float = 0.01) -> None:
+        for key, value in dict(k_heading=k_heading, k_rate=k_rate, deadband=deadband, understeer=understeer).items():
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"{key} must be a finite number >= 0, got {value}")
+        self.k_heading, self.k_rate, self.understeer, self.dt = float(k_heading), float(k_rate), float(understeer), dt
+        self.deadband = float(deadband)
+        self.reset()
+
+    def reset(self) -> None:
+        self.heading_error = 0.0
+
+    def apply(self, obs: dict[str, np.ndarray], torque: np.ndarray) -> np.ndarray:
+        """The torque (4,) N m with the corrective moment taken off one side (never below 0)."""
+        vx = float(obs["vx"])
+        r_ref = vx * float(obs["steer"]) / (_P.wheelbase + self.understeer * vx * vx / 9.80665)
+        error = float(obs["r"]) - r_ref
+        error -= float(np.clip(error, -self.deadband, self.deadband))
+        self.heading_error += error * self.dt
+        moment = self.k_heading * self.heading_error + self.k_rate * error
+        out = np.array(torque, dtype=float)
+        side = [0, 2] if moment > 0 else [1, 3]
+        out[side] = np.maximum(out[side] - abs(moment), 0.0)
+        return out
+
+
 @dataclass
 class _SlipLoop:
     """Shared parameters of the slip-regulating controllers.
 
     target_slip: braking slip set-point [-]; cutoff_speed: below this vehicle speed (m/s) the
     driver's demand passes unmodulated (slip is ill-defined near standstill); radius Rw [m] and
-    inertia Iw [kg m²] of the wheels; dt: control period [s].
+    inertia Iw [kg m²] of the wheels; dt: control period [s]; k_heading, k_rate: the gains
+    of the :class:`YawControl` the loop applies last.
     """
 
     target_slip: float = 0.12
@@ -69,8 +108,11 @@ class _SlipLoop:
     radius: float = _P.wheel_radius
     inertia: float = _P.wheel_inertia
     dt: float = 0.01
+    k_heading: float = 50000.0
+    k_rate: float = 20000.0
 
     def __post_init__(self) -> None:
+        self.yaw = YawControl(self.k_heading, self.k_rate, dt=self.dt)
         if not 0.01 <= self.target_slip <= 0.5:
             raise ValueError(f"target_slip must be in [0.01, 0.5], got {self.target_slip}")
         if not 0.0 <= self.cutoff_speed <= 20.0:
@@ -89,6 +131,10 @@ class _SlipLoop:
             return demand
         return np.clip(torque, 0.0, demand)
 
+    def limit(self, obs: dict, torque: np.ndarray) -> np.ndarray:
+        """The command sent: :meth:`finish`, then the yaw control."""
+        return self.yaw.apply(obs, self.finish(obs, torque))
+
 
 class FeedbackLinearisation(Controller):
     """Estimated-force feedback linearisation: Tb = Rw F̂x + (Iw v / Rw) k (λ* - λ).
@@ -103,10 +149,13 @@ class FeedbackLinearisation(Controller):
         self.loop = _SlipLoop(target_slip=target_slip, **loop)
         self.k = float(k)
 
+    def reset(self) -> None:
+        self.loop.yaw.reset()
+
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         error = self.loop.target_slip - np.asarray(obs["slip"])
         torque = self.loop.radius * np.asarray(obs["Fx"]) + self.loop.scale(obs) * self.k * error
-        return self.loop.finish(obs, torque)
+        return self.loop.limit(obs, torque)
 
 
 class PISlip(Controller):
@@ -125,6 +174,7 @@ class PISlip(Controller):
 
     def reset(self) -> None:
         self.integral = np.zeros(4)
+        self.loop.yaw.reset()
 
     def target(self, obs: dict[str, np.ndarray]) -> np.ndarray | float:
         """The slip set-point of this period (4,) or scalar."""
@@ -139,7 +189,7 @@ class PISlip(Controller):
         limited = self.loop.finish(obs, raw)
         free = (raw == limited) | (np.sign(error) != np.sign(raw - limited))  # integrate unless it winds up
         self.integral = np.where(free, trial, self.integral)
-        return self.loop.finish(obs, base + scale * self.ki * self.integral)
+        return self.loop.limit(obs, base + scale * self.ki * self.integral)
 
 
 class ExtremumSeeking(PISlip):
@@ -214,10 +264,13 @@ class SlidingMode(Controller):
             raise ValueError("eta and phi must be > 0")
         self.eta, self.phi = float(eta), float(phi)
 
+    def reset(self) -> None:
+        self.loop.yaw.reset()
+
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         s = (self.loop.target_slip - np.asarray(obs["slip"])) / self.phi
         torque = self.loop.radius * np.asarray(obs["Fx"]) + self.loop.scale(obs) * self.eta * np.clip(s, -1.0, 1.0)
-        return self.loop.finish(obs, torque)
+        return self.loop.limit(obs, torque)
 
 
 class RuleBasedABS(Controller):
@@ -237,7 +290,8 @@ class RuleBasedABS(Controller):
     a_w is the observed wheel acceleration low-passed with time constant ``accel_filter`` (s).
     a_minus, a_plus, a_big: the thresholds -a, +a, +A in m/s²; slip_threshold λ1 [-];
     release_rate, build_rate, step_rate: torque rates in N m/s (release scaled up by a_w / -a
-    when the wheel decelerates harder than -a); hold_time in s; step_period in periods.
+    when the wheel decelerates harder than -a); hold_time in s; step_period in periods;
+    k_heading, k_rate: gains of the :class:`YawControl` applied to the phase machine's torque.
     """
 
     name = "rule_based"
@@ -245,7 +299,8 @@ class RuleBasedABS(Controller):
     def __init__(self, a_minus: float = 20.0, a_plus: float = 3.0, a_big: float = 40.0, slip_threshold: float = 0.12,
                  release_rate: float = 8000.0, build_rate: float = 20000.0, step_rate: float = 30000.0,
                  hold_time: float = 0.03, step_period: int = 3, ref_margin: float = 0.6, accel_filter: float = 0.01,
-                 cutoff_speed: float = 3.0, dt: float = 0.01) -> None:
+                 k_heading: float = 50000.0, k_rate: float = 20000.0, cutoff_speed: float = 3.0,
+                 dt: float = 0.01) -> None:
         values = dict(a_minus=a_minus, a_plus=a_plus, a_big=a_big, release_rate=release_rate, build_rate=build_rate,
                       step_rate=step_rate, hold_time=hold_time, ref_margin=ref_margin, accel_filter=accel_filter, dt=dt)
         for key, value in values.items():
@@ -262,9 +317,11 @@ class RuleBasedABS(Controller):
         self.release_rate, self.build_rate, self.step_rate = float(release_rate), float(build_rate), float(step_rate)
         self.ref_margin, self.cutoff_speed, self.dt = float(ref_margin), float(cutoff_speed), float(dt)
         self.alpha = dt / (dt + accel_filter)
+        self.yaw = YawControl(k_heading, k_rate, dt=dt)
         self.reset()
 
     def reset(self) -> None:
+        self.yaw.reset()
         self.phase = np.ones(4, dtype=int)
         self.torque = np.zeros(4)
         self.timer = np.zeros(4)
@@ -291,7 +348,7 @@ class RuleBasedABS(Controller):
         for i in range(4):
             self._advance(i, self.accel[i], slip[i], demand[i])
         self.torque = np.minimum(self.torque, demand)
-        return self.torque.copy()
+        return self.yaw.apply(obs, self.torque)
 
     def _advance(self, i: int, a: float, slip: float, demand: float) -> None:
         """One period of wheel i's phase machine: update the phase, then apply its valve action."""

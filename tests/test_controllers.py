@@ -76,6 +76,29 @@ def test_extremum_seeking_moves_the_set_point_towards_each_surface_peak():
     assert recovery_time({k: np.array(v) for k, v in trace.items()}, "snow") <= 1.0
 
 
+def test_yaw_control_keeps_the_heading_on_split_mu_without_steering():
+    """Left wheels on dry asphalt, right on snow, steering held at 0: without yaw control every
+    slip controller lets the car spin; with it the heading stays within 5° to the stop."""
+    for name in (c.name for c in CLASSICAL[1:]):
+        controller = make_controller(name)
+        env = gym.make(abs_env.ENV_ID, scenario="split_mu")
+        obs, _ = env.reset(seed=0)
+        worst = 0.0
+        while True:
+            obs, _, terminated, truncated, info = env.step(controller.predict(obs)[0])
+            worst = max(worst, abs(info["true"]["psi"]))
+            if terminated or truncated:
+                break
+        assert info["episode_metrics"]["lock_time"] <= 0.1, name
+        assert worst < np.radians(5.0), f"{name}: heading {np.degrees(worst):.1f} deg"
+    spinning = make_controller("pi_slip", k_heading=0.0, k_rate=0.0)
+    env = gym.make(abs_env.ENV_ID, scenario="split_mu", obs_mode="true")
+    obs, _ = env.reset(seed=0)
+    for _ in range(150):
+        obs, _, _, _, info = env.step(spinning.predict(obs)[0])
+    assert abs(info["true"]["psi"]) > np.radians(20.0)
+
+
 def test_predict_maps_torque_to_the_action_box():
     env = gym.make(abs_env.ENV_ID, scenario="straight_dry")
     obs, _ = env.reset(seed=0)
