@@ -99,8 +99,10 @@ class BatchEstimator:
 
     def _input(self, name: str, value, shape: tuple) -> np.ndarray:
         """``value`` as a C-contiguous float64 (N, *shape) array; the bare ``shape`` is broadcast."""
-        a = np.asarray(value, dtype=np.float64)
         full = (self.num_vehicles,) + shape
+        if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == full and value.flags.c_contiguous:
+            return value  # already in the kernels' form: no conversion (the common case in the environment)
+        a = np.asarray(value, dtype=np.float64)
         if a.shape != full:
             if a.shape != shape:
                 raise ValueError(f"{name} must have shape {full}, got {a.shape}")

@@ -18,6 +18,17 @@ _FIELDS = {"vx": (0, None), "vy": (1, None), "r": (2, None), "omega": (3, 7), "F
            "Fyr": (12, None)}  # fmt: skip
 
 
+def _keys(first: int, slip: int) -> tuple:
+    """``(name, index)`` pairs of one dictionary, the indices prebuilt (they select whole columns)."""
+    pick = [(k, (slice(None), first + lo) if hi is None else (slice(None), slice(first + lo, first + hi)))
+            for k, (lo, hi) in _FIELDS.items()]  # fmt: skip
+    return tuple(pick) + (("slip", (slice(None), slice(slip, slip + 4))),)
+
+
+_EST, _STD = _keys(X0, SLIP0), _keys(SX0, SSLIP0)
+_NIS, _INNOV = (slice(None), NIS), (slice(None), slice(INNOV0, None))
+
+
 def width(p: int) -> int:
     """Row width for ``p`` innovations."""
     return INNOV0 + p
@@ -25,14 +36,8 @@ def width(p: int) -> int:
 
 def as_dicts(out: np.ndarray) -> dict:
     """``{vx, vy, r, omega (N,4), Fx (N,4), Fyf, Fyr, slip (N,4), std: {...}, nis, innovation}``."""
-    est = {}
-    std = {}
-    for key, (lo, hi) in _FIELDS.items():
-        est[key] = out[:, X0 + lo] if hi is None else out[:, X0 + lo: X0 + hi]
-        std[key] = out[:, SX0 + lo] if hi is None else out[:, SX0 + lo: SX0 + hi]
-    est["slip"] = out[:, SLIP0:SLIP0 + 4]
-    std["slip"] = out[:, SSLIP0:SSLIP0 + 4]
-    est["std"] = std
-    est["nis"] = out[:, NIS]
-    est["innovation"] = out[:, INNOV0:]
+    est = {k: out[i] for k, i in _EST}
+    est["std"] = {k: out[i] for k, i in _STD}
+    est["nis"] = out[_NIS]
+    est["innovation"] = out[_INNOV]
     return est

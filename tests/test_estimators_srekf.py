@@ -251,3 +251,24 @@ def test_bad_inputs_raise_value_error():
         est.reset(vx0=[1.0, 2.0, 3.0])
     with pytest.raises(ValueError, match="std0"):
         est.reset(vx0=20.0, std0=np.zeros(13))
+
+
+def test_inputs_in_any_form_give_the_same_step():
+    """Lists, a broadcast row, non-contiguous views and float32 give what C-contiguous float64 arrays give."""
+    N = 3
+    Tb = np.full((N, 4), 700.0)
+    y = np.tile([-6.0, 0.5, 0.02, 57.0, 57.5, 56.5, 57.0], (N, 1))
+    steer = np.full(N, 0.01)
+    wide = np.zeros((N, 12))
+    wide[:, :4], wide[:, 4:11], wide[:, 11] = Tb, y, steer
+    forms = [(Tb, y, steer), (Tb.tolist(), y.tolist(), steer.tolist()), (Tb[0], y[0], np.float64(0.01)),
+             (wide[:, :4], wide[:, 4:11], wide[:, 11]), (Tb.astype(np.float32), y, steer)]  # fmt: skip
+    results = []
+    for args in forms:
+        est = E.SquareRootEKF(num_vehicles=N)
+        est.reset(vx0=20.0)
+        out = est.step(*args)
+        results.append((est.x, out["vx"].copy()))
+    for x, vx in results[1:]:
+        np.testing.assert_array_equal(x, results[0][0])
+        np.testing.assert_array_equal(vx, results[0][1])
