@@ -93,6 +93,47 @@ class YawControl:
         return out
 
 
+class SpeedProbe:
+    """Keeps the speed estimate anchored under sustained braking, as production ABS does.
+
+    The estimator's speed is anchored by free-rolling wheels (its velocity link); while every
+    wheel brakes at a slip above ``anchor_slip`` it dead-reckons and drifts, which a slip loop
+    would follow. After ``probe_after`` s without an anchored wheel, one rear wheel (alternating)
+    is released until its estimated slip falls below ``anchor_slip`` or ``probe_max`` s pass.
+    probe_after = inf switches it off.
+    """
+
+    def __init__(self, probe_after: float = 1.0, probe_max: float = 0.4, anchor_slip: float = 0.03,
+                 dt: float = 0.01) -> None:
+        for key, value in dict(probe_after=probe_after, probe_max=probe_max, anchor_slip=anchor_slip).items():
+            if not value > 0:
+                raise ValueError(f"{key} must be > 0, got {value}")
+        self.probe_after, self.probe_max, self.anchor_slip, self.dt = probe_after, probe_max, anchor_slip, dt
+        self.reset()
+
+    def reset(self) -> None:
+        self.unanchored = 0.0
+        self.wheel = -1  # the wheel being released, -1 none
+        self.elapsed = 0.0
+        self.next_wheel = 2
+
+    def apply(self, obs: dict[str, np.ndarray], torque: np.ndarray) -> np.ndarray:
+        """The torque (4,) N m with the probed wheel released."""
+        slip = np.abs(np.asarray(obs["slip"], dtype=float))
+        anchored = bool((slip < self.anchor_slip).any())
+        self.unanchored = 0.0 if anchored else self.unanchored + self.dt
+        if self.wheel >= 0:
+            self.elapsed += self.dt
+            if slip[self.wheel] < self.anchor_slip or self.elapsed > self.probe_max:
+                self.wheel, self.unanchored = -1, 0.0
+        elif self.unanchored > self.probe_after:
+            self.wheel, self.elapsed, self.next_wheel = self.next_wheel, 0.0, 5 - self.next_wheel
+        out = np.array(torque, dtype=float)
+        if self.wheel >= 0:
+            out[self.wheel] = 0.0
+        return out
+
+
 @dataclass
 class _SlipLoop:
     """Shared parameters of the slip-regulating controllers.
@@ -110,9 +151,11 @@ class _SlipLoop:
     dt: float = 0.01
     k_heading: float = 50000.0
     k_rate: float = 20000.0
+    probe_after: float = 1.0
 
     def __post_init__(self) -> None:
         self.yaw = YawControl(self.k_heading, self.k_rate, dt=self.dt)
+        self.probe = SpeedProbe(self.probe_after, dt=self.dt)
         if not 0.01 <= self.target_slip <= 0.5:
             raise ValueError(f"target_slip must be in [0.01, 0.5], got {self.target_slip}")
         if not 0.0 <= self.cutoff_speed <= 20.0:
@@ -132,8 +175,8 @@ class _SlipLoop:
         return np.clip(torque, 0.0, demand)
 
     def limit(self, obs: dict, torque: np.ndarray) -> np.ndarray:
-        """The command sent: :meth:`finish`, then the yaw control."""
-        return self.yaw.apply(obs, self.finish(obs, torque))
+        """The command sent: :meth:`finish`, the speed probe, then the yaw control."""
+        return self.yaw.apply(obs, self.probe.apply(obs, self.finish(obs, torque)))
 
 
 class FeedbackLinearisation(Controller):
@@ -151,6 +194,7 @@ class FeedbackLinearisation(Controller):
 
     def reset(self) -> None:
         self.loop.yaw.reset()
+        self.loop.probe.reset()
 
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         error = self.loop.target_slip - np.asarray(obs["slip"])
@@ -175,6 +219,7 @@ class PISlip(Controller):
     def reset(self) -> None:
         self.integral = np.zeros(4)
         self.loop.yaw.reset()
+        self.loop.probe.reset()
 
     def target(self, obs: dict[str, np.ndarray]) -> np.ndarray | float:
         """The slip set-point of this period (4,) or scalar."""
@@ -266,6 +311,7 @@ class SlidingMode(Controller):
 
     def reset(self) -> None:
         self.loop.yaw.reset()
+        self.loop.probe.reset()
 
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         s = (self.loop.target_slip - np.asarray(obs["slip"])) / self.phi

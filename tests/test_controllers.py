@@ -99,6 +99,19 @@ def test_yaw_control_keeps_the_heading_on_split_mu_without_steering():
     assert abs(info["true"]["psi"]) > np.radians(20.0)
 
 
+def test_speed_probe_releases_a_rear_wheel_after_sustained_braking():
+    from agents.controllers import SpeedProbe
+
+    probe = SpeedProbe(probe_after=0.05, probe_max=0.03, dt=0.01)
+    braked = {"slip": np.full(4, 0.12)}
+    torques = [probe.apply(braked, np.full(4, 900.0)) for _ in range(20)]
+    released = [int(np.flatnonzero(t == 0.0)[0]) if (t == 0.0).any() else -1 for t in torques]
+    assert released[:5] == [-1] * 5 and 2 in released and 3 in released  # rear wheels in turn
+    assert probe.apply({"slip": np.array([0.12, 0.12, 0.01, 0.12])}, np.full(4, 900.0)).min() >= 0.0
+    with pytest.raises(ValueError, match="probe_after"):
+        SpeedProbe(probe_after=0.0)
+
+
 def test_predict_maps_torque_to_the_action_box():
     env = gym.make(abs_env.ENV_ID, scenario="straight_dry")
     obs, _ = env.reset(seed=0)
