@@ -2,7 +2,7 @@
 
 Top: efficiency (ideal / stopping distance, 0 if the car did not stop) per evaluation
 scenario and their mean, against environment steps; bottom: the worst lock time (s) per
-scenario, with the 0.1 s acceptance line.
+scenario, with the 0.1 s acceptance line; ``--mark STEPS`` draws a vertical line there.
 """
 
 from __future__ import annotations
@@ -25,8 +25,9 @@ def read_evaluations(path: Path) -> dict[str, dict[str, list[float]]]:
     return series
 
 
-def plot_curve(run_dir: str | Path, out: str | Path) -> Path:
-    """Write the training-curve PNG of a run folder; returns its path."""
+def plot_curve(run_dir: str | Path, out: str | Path, mark: float | None = None) -> Path:
+    """Write the training-curve PNG of a run folder; returns its path. mark: steps of a
+    vertical line (e.g. the checkpoint that was kept)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -51,6 +52,8 @@ def plot_curve(run_dir: str | Path, out: str | Path) -> Path:
     ax[1].set_xlabel("environment steps [millions]")
     for a in ax:
         a.grid(alpha=0.3)
+        if mark is not None:
+            a.axvline(mark / 1e6, color="0.4", lw=1.2, ls=":")
     ax[0].legend(fontsize=7, ncol=3, loc="lower right")
     fig.suptitle("Deterministic evaluation during training (estimator-fed)")
     fig.tight_layout()
@@ -65,9 +68,10 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m agents.curve", description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", type=Path, help="a run folder of abs-env train")
     parser.add_argument("--out", type=Path, default=Path("docs/rl_training_curve.png"))
+    parser.add_argument("--mark", type=float, help="environment steps to mark with a vertical line")
     args = parser.parse_args(argv)
     try:
-        print(plot_curve(args.run_dir, args.out))
+        print(plot_curve(args.run_dir, args.out, args.mark))
     except ValueError as err:
         parser.error(str(err))
 

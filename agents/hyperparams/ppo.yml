@@ -1,5 +1,5 @@
 # PPO on abs_env/ABS-v0, RL Zoo format (python -m rl_zoo3.train --algo ppo --conf-file this file).
-# Reward: the lock weight is 1 per wheel-second (the environment's default is 0.5), the other
+# Reward: the lock weight is 1.5 per wheel-second (the environment's default is 0.5), the other
 # weights are the defaults. gamma 0.995: a 2 s horizon, most of a stop on dry asphalt.
 abs_env/ABS-v0:
   n_envs: 32
@@ -8,13 +8,13 @@ abs_env/ABS-v0:
   normalize: true
   env_kwargs:
     scenario: random
-    reward_weights: {distance: 1.0, lock: 1.0, yaw: 1.0, jerk: 0.01}
+    reward_weights: {distance: 1.0, lock: 1.5, yaw: 1.0, jerk: 0.01}
   n_steps: 256
   batch_size: 2048
   gamma: 0.995
   gae_lambda: 0.95
   n_epochs: 5
-  learning_rate: !!float 1e-4
+  learning_rate: !!float 5e-5
   ent_coef: 0.0
   clip_range: 0.1
   max_grad_norm: 0.5

@@ -7,7 +7,7 @@ abs_env/ABS-v0:
   normalize: true
   env_kwargs:
     scenario: random
-    reward_weights: {distance: 1.0, lock: 1.0, yaw: 1.0, jerk: 0.01}
+    reward_weights: {distance: 1.0, lock: 1.5, yaw: 1.0, jerk: 0.01}
   buffer_size: 300000
   learning_starts: 10000
   batch_size: 256
