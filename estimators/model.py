@@ -38,6 +38,23 @@ measured depends on vx or vy (observability rank 11 of 13, null space e_vx, e_vy
   wheel near the friction peak or locked carries little speed information: free-rolling and
   lightly braked wheels anchor the speed; under full ABS braking the filter falls back to
   dead reckoning from ax with a bounded covariance.
+* Saturated braked wheels. On low friction a braked tire runs at large slip for a small
+  force, so the link's error there is a steady bias (the tire curve's departure from the
+  linear one), not white noise, and any finite weight drags the speed towards the wheel
+  speeds. A braked wheel (``Tb > 0``) whose estimated slip exceeds ``link_sat_ratio`` times
+  the slip its estimated force implies under the linear tire, ``|F̂x| / Cs``, by more than
+  ``link_slip_range`` plus three wheel-speed noise stds in slip (``3 Rw sigma_omega / V̄c``)
+  is taken as saturated (its secant slip stiffness has fallen below ``1 / link_sat_ratio`` of
+  the linear one, far beyond the friction peak): the excess ``e_sat`` adds
+  ``V̄c * link_sat_gain * e_sat`` to the std, which for the default gain switches the link
+  off. ``F̂x`` comes from the wheel dynamics, so the check compares the two independent
+  sources of the link. An unbraked wheel carries no force at any friction and keeps
+  the link (it is what re-anchors a wrong speed).
+
+Speed constraint (``observable`` variant). The model has brake inputs only, which cannot drive
+the car backwards: after each update the estimate is projected onto ``vx >= 0``
+(:func:`constrain`; the covariance is left as it is). With every wheel locked the link is off
+and the ax bias alone would otherwise carry the estimate below zero near standstill.
 * per axle, the linear cornering relation ``Fyf = Cαf (δ - (vy + Lf r)/V̄x)``,
   ``Fyr = -Cαr (vy - Lr r)/V̄x`` with ``Cα = cornering_stiffness * Fz_static(axle)``,
   ``V̄x = max(v̂x, v_min)``; std ``Fz(axle) * (link_lat_std + link_lat_gain * ρ²)`` with
@@ -78,7 +95,7 @@ _sax, _say, _sr, _sw = IDX["sigma_ax"], IDX["sigma_ay"], IDX["sigma_r"], IDX["si
 _qa, _qr, _qw = IDX["accel_noise"], IDX["yaw_accel_noise"], IDX["wheel_accel_noise"]
 _vmin, _cs, _ca = IDX["slip_v_min"], IDX["slip_stiffness"], IDX["cornering_stiffness"]
 _lv, _ls, _lg, _lrng = IDX["link_speed_std"], IDX["link_slip_std"], IDX["link_slip_gain"], IDX["link_slip_range"]
-_lf = IDX["link_force_gain"]
+_lf, _lsat, _lsr = IDX["link_force_gain"], IDX["link_sat_gain"], IDX["link_sat_ratio"]
 _lat, _latg, _lats = IDX["link_lat_std"], IDX["link_lat_gain"], IDX["link_lat_slip_gain"]
 
 
@@ -167,7 +184,10 @@ def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
         excess = max(abs(s_hat) - prm[_lrng], 0.0)
         axle_excess[i // 2] = max(axle_excess[i // 2], excess)
         rho = abs(X[7 + i]) / (prm[_mu] * Fz)
-        Dv[row, row] = prm[_lv] + vbar * (prm[_ls] + prm[_lg] * excess + prm[_lf] * rho * rho)
+        sat = 0.0
+        if Tb[i] > 0.0:
+            sat = max(abs(s_hat) - prm[_lsr] * abs(X[7 + i]) / (prm[_cs] * Fz) - prm[_lrng] - 3.0 * Rw * prm[_sw] / vbar, 0.0)
+        Dv[row, row] = prm[_lv] + vbar * (prm[_ls] + prm[_lg] * excess + prm[_lf] * rho * rho + prm[_lsat] * sat)
         y[row] = 0.0
     vx_bar = max(X[0], vmin)
     for j in range(2):
@@ -180,6 +200,13 @@ def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
         rho = abs(X[11 + j]) / (prm[_mu] * Fz)
         Dv[row, row] = Fz * (prm[_lat] + prm[_latg] * rho * rho + prm[_lats] * axle_excess[j])
         y[row] = Ca * steer if j == 0 else 0.0
+
+
+@njit(cache=True)
+def constrain(X, n_meas):
+    """Project the updated estimate onto ``vx >= 0`` (observable variant; module docstring)."""
+    if n_meas != N_MEAS and X[0] < 0.0:
+        X[0] = 0.0
 
 
 @njit(cache=True)

@@ -41,6 +41,8 @@ _RANGES: tuple[tuple[str, float, float], ...] = (
     ("link_slip_gain", 0.0, 1e3),
     ("link_slip_range", 0.0, 1.0),
     ("link_force_gain", 0.0, 1e3),
+    ("link_sat_gain", 0.0, 1e3),
+    ("link_sat_ratio", 0.0, 1e3),
     ("link_lat_std", 0.0, 10.0),
     ("link_lat_gain", 0.0, 1e3),
     ("link_lat_slip_gain", 0.0, 1e3),
@@ -78,7 +80,11 @@ class EstimatorParams:
     ``link_speed_std`` [m/s] and ``link_slip_std`` [1] the std of the longitudinal link in
     the linear tire range, ``link_slip_gain`` [1] its growth with the estimated slip beyond
     ``link_slip_range`` [1], ``link_force_gain`` [1] its growth with the squared force
-    utilisation ``|Fx| / (mu_max Fz)``, ``link_lat_std`` [1] the std of the lateral link as a
+    utilisation ``|Fx| / (mu_max Fz)``, ``link_sat_gain`` [1] its growth per unit of a braked
+    wheel's slip beyond ``link_sat_ratio`` [1] times the slip that its estimated force implies
+    under the linear tire (``|Fx| / (slip_stiffness Fz)``) plus ``link_slip_range`` and three
+    wheel-speed noise stds (a saturated tire on low friction; the default switches the link off
+    there), ``link_lat_std`` [1] the std of the lateral link as a
     fraction of axle load, ``link_lat_gain`` [1] its growth with the squared lateral
     force utilisation and ``link_lat_slip_gain`` [1] its growth, in axle loads, per unit of
     the axle's larger slip beyond ``link_slip_range`` (default as ``link_slip_gain``: on a
@@ -112,6 +118,8 @@ class EstimatorParams:
     link_slip_gain: float = 5.0
     link_slip_range: float = 0.03
     link_force_gain: float = 0.1
+    link_sat_gain: float = 200.0
+    link_sat_ratio: float = 10.0
     link_lat_std: float = 1.0
     link_lat_gain: float = 0.5
     link_lat_slip_gain: float = 5.0

@@ -8,7 +8,7 @@ from numba import njit, prange
 from . import outputs
 from .linalg import carve, chunks_for, step_one, workspace_size
 from .base import INPUT_NAMES, BatchEstimator
-from .model import N_STATE, build
+from .model import N_STATE, build, constrain
 from .params import IDX, EstimatorParams
 from .kinematics import slip_ratio, wheel_heading_speeds
 
@@ -81,6 +81,7 @@ def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
     for v in range(lo, hi):
         build(X[v], Tb[v], Y[v], steer[v], prm, p, A, b, Bw, C, Dv, y)
         nis = step_one(0, X[v], S[v], A, b, Bw, C, Dv, y, X[v], S[v], ws)
+        constrain(X[v], p)
         _report(X[v], S[v], Y[v], steer[v], prm, ws[6], nis, out[v])
 
 

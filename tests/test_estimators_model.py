@@ -43,3 +43,37 @@ def test_lateral_link_opens_when_an_axle_slides():
     excess = 1.0 - P.link_slip_range
     np.testing.assert_allclose(locked[12, 12] - rolling[12, 12], loads[1] * P.link_lat_slip_gain * excess)
     assert rolling[12, 12] < 1.1 * loads[1] * (P.link_lat_std + P.link_lat_gain)
+
+
+def test_speed_link_opens_on_a_saturated_braked_wheel():
+    """A braked wheel at 12 % slip carrying 5 % of its load (ice) is saturated: the link is off.
+    The same slip at the linear tire's force, or with the brake released, keeps its width."""
+    vx, s = 20.0, 0.12
+    omega = [vx * (1.0 - s) / P.Rw] * 4
+    loads = P.wheel_loads
+    ice = [0.05 * fz for fz in loads]
+    linear = [P.slip_stiffness * s * fz for fz in loads]
+    braked, released = [300.0] * 4, [0.0] * 4
+    Dv_ice = model(omega, ice, braked, vx)[4][0]
+    Dv_linear = model(omega, linear, braked, vx)[4][0]
+    Dv_free = model(omega, ice, released, vx)[4][0]
+    for i in range(4):
+        row = 7 + i
+        excess = s - P.link_slip_range
+        base = P.link_speed_std + vx * (P.link_slip_std + P.link_slip_gain * excess)
+        rho = ice[i] / (P.mu_max * loads[i])
+        np.testing.assert_allclose(Dv_free[row, row], base + vx * P.link_force_gain * rho**2)
+        sat = s - P.link_sat_ratio * 0.05 / P.slip_stiffness - P.link_slip_range - 3.0 * P.Rw * P.sigma_omega / vx
+        np.testing.assert_allclose(Dv_ice[row, row] - Dv_free[row, row], vx * P.link_sat_gain * sat)
+        assert Dv_ice[row, row] > 10.0 * Dv_free[row, row]  # effectively no speed information
+        rho = linear[i] / (P.mu_max * loads[i])
+        np.testing.assert_allclose(Dv_linear[row, row], base + vx * P.link_force_gain * rho**2)
+
+
+def test_speed_estimate_is_projected_onto_forward_motion():
+    est = E.SquareRootEKF()
+    est.reset(vx0=0.05, omega0=0.0, Fx0=0.0)
+    y = np.array([[-3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]])  # a strong deceleration with every wheel stopped
+    for _ in range(50):
+        out = est.step(np.full((1, 4), 500.0), y, 0.0)
+        assert out["vx"][0] >= 0.0
