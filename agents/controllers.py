@@ -18,6 +18,7 @@ import numpy as np
 
 from abs_env import decode_obs
 from abs_env.vehicle import VehicleParams
+from abs_env.vehicle.params import GRAVITY
 
 _P = VehicleParams.paper_sedan()
 BRAKE_MAX = _P.brake_max  # N m per wheel, the torque action's full scale
@@ -82,7 +83,7 @@ class YawControl:
     def apply(self, obs: dict[str, np.ndarray], torque: np.ndarray) -> np.ndarray:
         """The torque (4,) N m with the corrective moment taken off one side (never below 0)."""
         vx = float(obs["vx"])
-        r_ref = vx * float(obs["steer"]) / (_P.wheelbase + self.understeer * vx * vx / 9.80665)
+        r_ref = vx * float(obs["steer"]) / (_P.wheelbase + self.understeer * vx * vx / GRAVITY)
         error = float(obs["r"]) - r_ref
         error -= float(np.clip(error, -self.deadband, self.deadband))
         self.heading_error += error * self.dt
@@ -244,11 +245,11 @@ class ExtremumSeeking(PISlip):
     Hz) that excites the tyre. Exponential moving statistics (time constant ``window``, s) of
     the observed slip λ̂ and friction use μ̂ = F̂x / Fz (Fz: static load plus the longitudinal
     transfer m ax h / 2L from the measured ax) give the slope of the friction curve and its
-    elasticity e = (dμ/dλ) λ / μ: about 1 in the linear range, 0 at the peak, < 0 beyond it. ln λ* moves
-    at ``gain`` e (1/s), clipped to ±gain, within [slip_min, slip_max], while the loop regulates
-    (mean slip within 30 % of λ*) and the dither shows in the slip: up the curve towards
-    the peak on any surface, which is never told. Searching in log slip lets one rate cover
-    ice (peak λ ≈ 0.01) and dry asphalt (λ ≈ 0.15) alike.
+    elasticity e = (dμ/dλ) λ / μ: about 1 in the linear range, 0 at the peak, < 0 beyond it.
+    ln λ* moves at ``gain`` e (1/s), clipped to ±gain, within [slip_min, slip_max], while the
+    loop regulates (mean slip within 30 % of λ*) and the dither shows in the slip: up the curve
+    towards the peak on any surface, which is never told. Searching in log slip lets one rate
+    cover ice (peak λ ≈ 0.01) and dry asphalt (λ ≈ 0.15) alike.
     """
 
     name = "extremum_seeking"
