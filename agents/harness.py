@@ -13,16 +13,18 @@ import itertools
 from pathlib import Path
 from typing import Sequence
 
-import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
-import abs_env
 from abs_env.core import METRIC_KEYS
 from abs_env.estimation import ESTIMATORS
+from abs_env.road import SURFACE_NAMES, SURFACES
 from abs_env.scenarios import REGISTRY
+from abs_env.tires import get_tire
+from abs_env.vehicle import VehicleParams
+from abs_env.vehicle.params import GRAVITY
 from agents.controllers import CONTROLLERS, make_controller
-from agents.rollout import threads_limited
+from agents.rollout import run_episodes
 
 PRESETS = {
     "quick": {"controllers": ("no_abs", "rule_based", "pi_slip", "sliding_mode", "feedback_linearisation",
@@ -35,29 +37,28 @@ PRESETS = {
 TRACE_SIGNALS = ("t", "vx", "slip")
 
 
+class _EachEnv:
+    """A batch policy from one controller instance per environment (controllers keep state)."""
+
+    def __init__(self, name: str, n: int) -> None:
+        self.controllers = [make_controller(name) for _ in range(n)]
+
+    def predict(self, obs: np.ndarray, deterministic: bool = True):
+        return np.stack([c.predict(o)[0] for c, o in zip(self.controllers, obs)]), None
+
+
 def run_cell(controller: str, estimator: str, obs_mode: str, scenario: str, seeds: Sequence[int],
              trace: bool = False) -> tuple[list[dict], dict[str, np.ndarray] | None]:
     """Run one cell; returns the metrics of each seed and (optionally) the traces of the first seed."""
-    n = len(seeds)
-    venv = gym.make_vec(abs_env.ENV_ID, num_envs=n, scenario=scenario, estimator=estimator, obs_mode=obs_mode)
-    controllers = [make_controller(controller) for _ in range(n)]
-    obs, infos = venv.reset(seed=list(seeds))
-    done = np.zeros(n, dtype=bool)
-    results: list[dict | None] = [None] * n
     rows = {k: [] for k in TRACE_SIGNALS} if trace else None
-    while not done.all():
-        actions = np.stack([c.predict(o)[0] for c, o in zip(controllers, obs)])
-        obs, _, terminated, truncated, infos = venv.step(actions)
-        if rows is not None and not done[0]:
+
+    def record(infos: dict, done: np.ndarray) -> None:
+        if not done[0]:
             for k in TRACE_SIGNALS:
                 rows[k].append(np.array(infos["true"][k][0]))
-        ended = (terminated | truncated) & ~done
-        for i in np.flatnonzero(ended):
-            results[i] = {k: float(v[i]) for k, v in infos["episode_metrics"].items()}
-        done |= ended
-    venv.close()
-    head = {"controller": controller, "estimator": estimator, "obs_mode": obs_mode, "scenario": scenario}
-    out = [{**head, "seed": int(s), **r} for s, r in zip(seeds, results)]
+
+    out = run_episodes(_EachEnv(controller, len(seeds)), scenario, seeds, estimator, obs_mode, name=controller,
+                       on_step=record if trace else None)
     return out, ({k: np.array(v) for k, v in rows.items()} if rows is not None else None)
 
 
@@ -70,15 +71,11 @@ def recovery_time(trace: dict[str, np.ndarray], new_surface: str, tire: str = "s
     trace: per-step arrays "t" (s), "ax" (m/s²), "mu" (N, 4) road μ under each wheel, "vx" (m/s).
     NaN if the wheels never reach the surface or the deceleration never settles.
     """
-    from abs_env.road import SURFACE_NAMES, SURFACES
-    from abs_env.tires import get_tire
-    from abs_env.vehicle import VehicleParams
-
     if new_surface not in SURFACES:
         raise ValueError(f"unknown surface {new_surface!r}; valid: {', '.join(SURFACES)}")
     loads = VehicleParams.paper_sedan().static_wheel_loads
     peak = float(get_tire(tire).peak(float(loads.mean()), SURFACES[new_surface], SURFACE_NAMES.index(new_surface))[1])
-    target = fraction * 9.80665 * peak
+    target = fraction * GRAVITY * peak
     t, decel = np.asarray(trace["t"]), -np.asarray(trace["ax"])
     on = np.flatnonzero(np.all(np.isclose(np.asarray(trace["mu"]), SURFACES[new_surface]), axis=1))
     if on.size == 0:
@@ -113,8 +110,7 @@ def compare(controllers: Sequence[str], estimators: Sequence[str], obs_modes: Se
     traces: dict[str, dict[str, np.ndarray]] = {}
     for controller, estimator, obs_mode, scenario in tqdm(cells, desc="compare", unit="cell", disable=not progress):
         want_trace = estimator == estimators[0] and obs_mode == obs_modes[0] and scenario == scenarios[0]
-        with threads_limited(1):  # a few environments per cell: threads cost more than they give
-            cell, trace = run_cell(controller, estimator, obs_mode, scenario, range(seeds), trace=want_trace)
+        cell, trace = run_cell(controller, estimator, obs_mode, scenario, range(seeds), trace=want_trace)
         rows += cell
         if trace is not None:
             traces[controller] = trace

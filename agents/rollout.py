@@ -34,8 +34,11 @@ def threads_limited(threads: int):
 
 
 def run_episodes(policy, scenario: str, seeds: Sequence[int], estimator: str = "srekf", obs_mode: str = "estimated",
-                 name: str = "rl", **env_kwargs) -> list[dict]:
+                 name: str = "rl", on_step=None, **env_kwargs) -> list[dict]:
     """Metrics of the first episode of each seed; policy: anything with SB3's ``predict`` on a batch.
+
+    on_step(infos, done): called after every step with the vector env's infos and the mask of
+    the seeds finished before that step (for traces).
 
     Runs with one numba and one torch thread: for the few environments of an evaluation, threads
     cost more in synchronisation than they give, many times more on a loaded machine.
@@ -44,10 +47,10 @@ def run_episodes(policy, scenario: str, seeds: Sequence[int], estimator: str = "
     if not seeds:
         raise ValueError("seeds must not be empty")
     with threads_limited(1):
-        return _run_episodes(policy, scenario, seeds, estimator, obs_mode, name, env_kwargs)
+        return _run_episodes(policy, scenario, seeds, estimator, obs_mode, name, on_step, env_kwargs)
 
 
-def _run_episodes(policy, scenario: str, seeds: list[int], estimator: str, obs_mode: str, name: str,
+def _run_episodes(policy, scenario: str, seeds: list[int], estimator: str, obs_mode: str, name: str, on_step,
                   env_kwargs: dict) -> list[dict]:
     n = len(seeds)
     venv = gym.make_vec(abs_env.ENV_ID, num_envs=n, scenario=scenario, estimator=estimator, obs_mode=obs_mode,
@@ -58,6 +61,8 @@ def _run_episodes(policy, scenario: str, seeds: list[int], estimator: str, obs_m
     while not done.all():
         actions, _ = policy.predict(obs, deterministic=True)
         obs, _, terminated, truncated, infos = venv.step(actions)
+        if on_step is not None:
+            on_step(infos, done)
         ended = (terminated | truncated) & ~done
         for i in np.flatnonzero(ended):
             results[i] = {k: float(v[i]) for k, v in infos["episode_metrics"].items()}
