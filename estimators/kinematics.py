@@ -23,20 +23,18 @@ from .params import EstimatorParams
 
 
 @njit(cache=True)
-def wheel_heading_speeds(vx, vy, r, steer, Lf, Lr, Tf, Tr, out):
-    """Write ``Vc`` (m/s) of the four wheels into ``out``; returns the ``d Vc / d(vx, vy, r)`` factors.
+def wheel_heading_speeds(vx, vy, r, steer, Lf, Lr, Tf, Tr):
+    """``Vc`` (m/s) of the four wheels and the ``d Vc / d(vx, vy, r)`` factors: ``(Vc, c, s, kf)``.
 
-    Returns ``(c, s, kf)``: ``cos δ``, ``sin δ`` and ``Lf sin δ``; rows of the Jacobian are
-    ``fl (c, s, kf - Tf c)``, ``fr (c, s, kf + Tf c)``, ``rl (1, 0, -Tr)``, ``rr (1, 0, Tr)``.
+    ``Vc`` is a 4-tuple; ``c, s, kf`` are ``cos δ``, ``sin δ`` and ``Lf sin δ``; rows of the
+    Jacobian are ``fl (c, s, kf - Tf c)``, ``fr (c, s, kf + Tf c)``, ``rl (1, 0, -Tr)``,
+    ``rr (1, 0, Tr)``.
     """
     c = np.cos(steer)
     s = np.sin(steer)
     lat_f = (vy + Lf * r) * s
-    out[0] = (vx - Tf * r) * c + lat_f
-    out[1] = (vx + Tf * r) * c + lat_f
-    out[2] = vx - Tr * r
-    out[3] = vx + Tr * r
-    return c, s, Lf * s
+    vc = ((vx - Tf * r) * c + lat_f, (vx + Tf * r) * c + lat_f, vx - Tr * r, vx + Tr * r)
+    return vc, c, s, Lf * s
 
 
 @njit(cache=True)
@@ -59,9 +57,8 @@ def slip_ratio(vc, r_omega, v_min):
 
 @njit(cache=True)
 def _slip_batch(vx, vy, r, omega, steer, prm, out):
-    vc = np.empty(4)
     for v in range(vx.shape[0]):
-        wheel_heading_speeds(vx[v], vy[v], r[v], steer[v], prm[0], prm[1], prm[2], prm[3], vc)
+        vc = wheel_heading_speeds(vx[v], vy[v], r[v], steer[v], prm[0], prm[1], prm[2], prm[3])[0]
         for i in range(4):
             out[v, i] = slip_ratio(vc[i], prm[4] * omega[v, i], prm[5])[0]
 

@@ -100,13 +100,17 @@ _lat, _latg, _lats = IDX["link_lat_std"], IDX["link_lat_gain"], IDX["link_lat_sl
 
 
 @njit(cache=True)
+def force_std(prm, j):
+    """Stationary std [N] of friction force ``j`` (0-3: Fx fl..rr, 4: Fyf, 5: Fyr)."""
+    Fz = prm[_Fzf] if j < 2 or j == 4 else prm[_Fzr]
+    return prm[_fstd] * prm[_mu] * (Fz if j < 4 else 2.0 * Fz)
+
+
+@njit(cache=True)
 def force_stds(prm, out):
     """Stationary std of the six friction forces [N] into ``out``."""
-    k = prm[_fstd] * prm[_mu]
-    for i in range(4):
-        out[i] = k * (prm[_Fzf] if i < 2 else prm[_Fzr])
-    out[4] = 2.0 * k * prm[_Fzf]
-    out[5] = 2.0 * k * prm[_Fzr]
+    for j in range(6):
+        out[j] = force_std(prm, j)
 
 
 @njit(cache=True)
@@ -122,6 +126,12 @@ def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
     Bw[:] = 0.0
     C[:] = 0.0
     Dv[:] = 0.0
+    build_nonzeros(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y)
+
+
+@njit(cache=True)
+def build_nonzeros(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
+    """:func:`build` into ``A, b, Bw, C, Dv`` that are zero already: only the model's nonzero entries are written."""
     T, m, Iz, Iw, Rw = prm[_dt], prm[_m], prm[_Iz], prm[_Iw], prm[_Rw]
     Lf, Lr, Tf, Tr = prm[_Lf], prm[_Lr], prm[_Tf], prm[_Tr]
     c, s = np.cos(steer), np.sin(steer)
@@ -149,13 +159,11 @@ def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
     Bw[0, 0] = prm[_qa] * sq
     Bw[1, 1] = prm[_qa] * sq
     Bw[2, 2] = prm[_qr] * sq
-    fstd = np.empty(6)
-    force_stds(prm, fstd)
     g = np.sqrt(1.0 - prm[_phi] * prm[_phi])
     for i in range(4):
         Bw[3 + i, 3 + i] = prm[_qw] * sq
     for j in range(6):
-        Bw[7 + j, 7 + j] = fstd[j] * g
+        Bw[7 + j, 7 + j] = force_std(prm, j) * g
     for i in range(5):
         C[2 + i, 2 + i] = 1.0
     Dv[0, 0], Dv[1, 1], Dv[2, 2] = prm[_sax], prm[_say], prm[_sr]
@@ -166,10 +174,9 @@ def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
     if n_meas == 7:
         return
     vmin = prm[_vmin]
-    vc = np.empty(4, X.dtype)
-    c_, s_, kf = wheel_heading_speeds(X[0], X[1], X[2], steer, Lf, Lr, Tf, Tr, vc)
+    vc, c_, s_, kf = wheel_heading_speeds(X[0], X[1], X[2], steer, Lf, Lr, Tf, Tr)
     dr = (kf - Tf * c_, kf + Tf * c_, -Tr, Tr)
-    axle_excess = np.zeros(2, X.dtype)
+    front_excess = rear_excess = 0.0  # the larger slip excess of the axle's two wheels
     for i in range(4):
         row = 7 + i
         front = i < 2
@@ -182,7 +189,10 @@ def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
         C[row, 7 + i] = -vbar / (prm[_cs] * Fz)
         s_hat = slip_ratio(vc[i], Rw * y_meas[3 + i], vmin)[0]
         excess = max(abs(s_hat) - prm[_lrng], 0.0)
-        axle_excess[i // 2] = max(axle_excess[i // 2], excess)
+        if front:
+            front_excess = max(front_excess, excess)
+        else:
+            rear_excess = max(rear_excess, excess)
         rho = abs(X[7 + i]) / (prm[_mu] * Fz)
         sat = 0.0
         if Tb[i] > 0.0:
@@ -198,7 +208,7 @@ def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
         C[row, 1] = Ca / vx_bar
         C[row, 2] = (Lf if j == 0 else -Lr) * Ca / vx_bar
         rho = abs(X[11 + j]) / (prm[_mu] * Fz)
-        Dv[row, row] = Fz * (prm[_lat] + prm[_latg] * rho * rho + prm[_lats] * axle_excess[j])
+        Dv[row, row] = Fz * (prm[_lat] + prm[_latg] * rho * rho + prm[_lats] * (front_excess if j == 0 else rear_excess))
         y[row] = Ca * steer if j == 0 else 0.0
 
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from . import outputs
+from . import lanes, outputs
 from .linalg import carve, chunks_for, step_one, workspace_size
 from .base import INPUT_NAMES, BatchEstimator
-from .model import N_STATE, build, constrain
+from .model import N_STATE, build, build_nonzeros, constrain
 from .params import IDX, EstimatorParams
 from .kinematics import slip_ratio, wheel_heading_speeds
 
@@ -38,8 +38,7 @@ def _report(X, S, ym, steer, prm, innovation, nis, out):
         for j in range(i, n):
             s2 += S[i, j] * S[i, j]
         out[outputs.SX0 + i] = np.sqrt(s2)
-    vc = np.empty(4, X.dtype)
-    c, s, kf = wheel_heading_speeds(X[0], X[1], X[2], steer, prm[_Lf], prm[_Lr], prm[_Tf], prm[_Tr], vc)
+    vc, c, s, kf = wheel_heading_speeds(X[0], X[1], X[2], steer, prm[_Lf], prm[_Lr], prm[_Tf], prm[_Tr])
     grads = ((c, s, kf - prm[_Tf] * c), (c, s, kf + prm[_Tf] * c), (1.0, 0.0, -prm[_Tr]), (1.0, 0.0, prm[_Tr]))
     for i in range(4):
         g = grads[i]
@@ -85,22 +84,77 @@ def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
         _report(X[v], S[v], Y[v], steer[v], prm, ws[6], nis, out[v])
 
 
+@njit(cache=True)
+def _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
+    """:func:`_run_range` in blocks of :data:`estimators.lanes.LANES` vehicles (:func:`estimators.lanes.structured`)."""
+    n = N_STATE
+    model, scratch = lanes.carve(buf, n, p)
+    x, Sl, A, b, Bw, C, Dv, y = model
+    res, nis = scratch[4], scratch[6]
+    for v0 in range(lo, hi, lanes.LANES):
+        w = min(lanes.LANES, hi - v0)
+        for a in (A, Bw, C, Dv):
+            a[..., :w] = 0.0
+        b[:, :w] = 0.0
+        for l in range(w):
+            v = v0 + l
+            build_nonzeros(X[v], Tb[v], Y[v], steer[v], prm, p, A[:, :, l], b[:, l], Bw[:, :, l], C[:, :, l],
+                           Dv[:, :, l], y[:, l])  # fmt: skip
+        for i in range(n):  # into the lanes and back row by row: a row of the block stays in the L1 cache
+            for l in range(w):
+                x[i, l] = X[v0 + l, i]
+                for j in range(i, n):
+                    Sl[i, j, l] = S[v0 + l, i, j]
+        lanes.structured(w, model, scratch, ibuf)
+        for i in range(n):
+            for l in range(w):
+                X[v0 + l, i] = x[i, l]
+                for j in range(n):
+                    S[v0 + l, i, j] = Sl[i, j, l]
+        for l in range(w):
+            v = v0 + l
+            constrain(X[v], p)
+            _report(X[v], S[v], Y[v], steer[v], prm, res[:, l], nis[l], out[v])
+
+
 @njit(cache=True, parallel=True)
 def _run_parallel(X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
+    """:func:`_run_lanes` over ``buf.shape[0]`` threads' chunks of whole lane blocks."""
     N = X.shape[0]
     chunks = buf.shape[0]
+    blocks = -(-N // lanes.LANES)
     for c in prange(chunks):
-        _run_range(c * N // chunks, (c + 1) * N // chunks, X, S, Tb, Y, steer, prm, p, out, buf[c], ibuf[c])
+        lo = min(N, c * blocks // chunks * lanes.LANES)
+        hi = min(N, (c + 1) * blocks // chunks * lanes.LANES)
+        _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, out, buf[c], ibuf[c])
+
+
+#: Batches of at least this many vehicles are stepped in lane blocks, smaller ones one vehicle at a time.
+LANES_MIN_BATCH = 8
+
+
+def chunks_and_scratch(N: int, p: int) -> tuple[int, int, int]:
+    """``(chunks, float length, int length)`` of the scratch of a batch of ``N`` (see :func:`_step_batch`)."""
+    nf, ni = scratch_size(p)
+    if N < LANES_MIN_BATCH:
+        return 1, nf, ni
+    return min(chunks_for(N), -(-N // lanes.LANES)), lanes.workspace_size(N_STATE, p), max(ni, 2 * N_STATE)
 
 
 @njit(cache=True)
 def _step_batch(X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
-    """Check the inputs (returns :func:`_first_bad`'s code, nothing updated if not 0), then step every vehicle."""
+    """Check the inputs (returns :func:`_first_bad`'s code, nothing updated if not 0), then step every vehicle.
+
+    Below :data:`LANES_MIN_BATCH` vehicles one at a time, else in lane blocks, over threads
+    when ``buf`` has a chunk per thread (scratch as :func:`chunks_and_scratch` sizes it).
+    """
     bad = _first_bad(Tb, Y, steer)
     if bad:
         return bad
-    if buf.shape[0] == 1:
+    if X.shape[0] < LANES_MIN_BATCH:
         _run_range(0, X.shape[0], X, S, Tb, Y, steer, prm, p, out, buf[0], ibuf[0])
+    elif buf.shape[0] == 1:
+        _run_lanes(0, X.shape[0], X, S, Tb, Y, steer, prm, p, out, buf[0], ibuf[0])
     else:
         _run_parallel(X, S, Tb, Y, steer, prm, p, out, buf, ibuf)
     return 0
@@ -118,7 +172,9 @@ class SquareRootEKF(BatchEstimator):
             (outputs are float64).
 
     Call :meth:`reset` to set the initial state, then :meth:`step` once per period. Batches of
-    at least ``estimators.linalg.PARALLEL_MIN_BATCH`` vehicles are split over threads.
+    at least :data:`LANES_MIN_BATCH` vehicles are stepped in blocks of
+    :data:`estimators.lanes.LANES` (vectorised across vehicles), and batches of at least
+    ``estimators.linalg.PARALLEL_MIN_BATCH`` are split over threads.
     """
 
     def __init__(self, params: EstimatorParams | None = None, variant: str = "observable", dt: float = 0.01,
@@ -130,8 +186,7 @@ class SquareRootEKF(BatchEstimator):
             raise ValueError(f"dtype must be float32 or float64, got {dtype!r}") from None
         if self.dtype not in (np.float32, np.float64):
             raise ValueError(f"dtype must be float32 or float64, got {dtype!r}")
-        nf, ni = scratch_size(self.n_meas)
-        chunks = chunks_for(self.num_vehicles)
+        chunks, nf, ni = chunks_and_scratch(self.num_vehicles, self.n_meas)
         self._buf = np.zeros((chunks, nf), self.dtype)
         self._ibuf = np.zeros((chunks, ni), np.int64)
         self.reset()

@@ -272,3 +272,59 @@ def test_inputs_in_any_form_give_the_same_step():
     for x, vx in results[1:]:
         np.testing.assert_array_equal(x, results[0][0])
         np.testing.assert_array_equal(vx, results[0][1])
+
+
+def _lane_and_single_runs(dtype, N, K):
+    """Outputs of K (<= 10) steps of one batch of N (lane blocks) and of N single-vehicle filters (one vehicle at a time).
+
+    Braking in a turn with per-vehicle speeds, torques, steer and measurements; every third
+    vehicle's fr torque holds its wheel, so that the blocks mix held and turning wheels.
+    """
+    rng = np.random.default_rng(11)
+    vx0, r0 = 20.0 + 3.0 * rng.standard_normal(N), 0.1 * rng.standard_normal(N)
+    Tb = 700.0 + 200.0 * rng.standard_normal((10, N, 4))
+    Tb[:, ::3, 1] = 5000.0
+    steer = 0.05 * rng.standard_normal(N)
+    y = np.array([-6.0, 2.0, 0.1, 58.0, 59.0, 57.0, 58.5]) + 0.3 * rng.standard_normal((10, N, 7))
+    batch = E.SquareRootEKF(num_vehicles=N, dtype=dtype)
+    batch.reset(vx0=vx0, r0=r0)
+    singles = [E.SquareRootEKF(dtype=dtype) for _ in range(N)]
+    for v, est in enumerate(singles):
+        est.reset(vx0=vx0[v], r0=r0[v])
+    lane, single = [], []
+    for k in range(K):
+        lane.append(batch.step(Tb[k], y[k], steer))
+        outs = [est.step(Tb[k, v:v + 1], y[k, v:v + 1], steer[v:v + 1]) for v, est in enumerate(singles)]
+        single.append({key: np.concatenate([o[key] for o in outs]) for key in ("vx", "Fx", "nis", "slip")})
+        single[-1]["std"] = {key: np.concatenate([o["std"][key] for o in outs]) for key in ("vx", "Fx", "slip")}
+    return lane, single, np.concatenate([est.S for est in singles]), batch.S
+
+
+def _worst_relative(lane, single):
+    """Largest difference over steps, vehicles and the compared outputs, relative to each output's magnitude."""
+    worst = 0.0
+    for a, b in zip(lane, single):
+        for key in ("vx", "Fx", "nis", "slip"):
+            worst = max(worst, np.max(np.abs(a[key] - b[key])) / np.max(np.abs(b[key])))
+            if key != "nis":
+                worst = max(worst, np.max(np.abs(a["std"][key] - b["std"][key]) / b["std"][key]))
+    return worst
+
+
+def test_lane_blocks_equal_one_vehicle_at_a_time():
+    """Batches step in lane blocks (estimators.lanes): the same results as the one-vehicle kernel.
+
+    N is not a multiple of the block, so the last block is partial. float64: equal to round-off
+    (1e-10 relative, the kernels sum in different orders). float32: both kernels round
+    differently, so the bound is the float32 round-off of the step itself, the float32
+    one-vehicle kernel's distance from float64, with a factor 3 for the two roundings.
+    """
+    N = E.lanes.LANES + 13
+    lane, single, S_single, S_lane = _lane_and_single_runs(np.float64, N, 10)
+    assert _worst_relative(lane, single) < 1e-10
+    np.testing.assert_allclose(S_lane, S_single, rtol=0, atol=1e-10 * np.abs(S_single).max())
+    assert not np.any(np.tril(S_lane, -1)) and np.all(np.diagonal(S_lane, axis1=1, axis2=2) > 0)
+    lane32, single32, _, S32 = _lane_and_single_runs(np.float32, N, 3)
+    roundoff = _worst_relative(single32, single[:3])
+    assert 0 < _worst_relative(lane32, single32) < 3 * roundoff
+    assert S32.dtype == np.float32 and np.all(np.diagonal(S32, axis1=1, axis2=2) > 0)

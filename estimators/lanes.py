@@ -1,0 +1,242 @@
+"""The structured square-root step for a block of vehicles, the vehicle index innermost.
+
+The math of :func:`estimators.linalg._structured`, operation for operation, for up to
+:data:`LANES` vehicles at once: every array carries a trailing lane axis (one vehicle a
+lane) and every arithmetic loop runs over the ``w`` used lanes innermost, so that the
+compiler vectorises across vehicles (research/estimation.md §5.1). The branches of a
+reflector become per-lane selects. An exact zero is skipped only where it is zero in every
+lane of the block, so that each lane gets the one-vehicle kernel's result up to the order
+of its sums. ``Bw`` and ``Dv`` must be diagonal (as the vehicle model's are): only their
+diagonals are read.
+
+Shapes (``n`` states, ``p`` measurements, ``L`` = :data:`LANES`, ``w <= L`` lanes used):
+the model ``x`` (n, L), ``S`` (n, n, L), ``A`` (n, n, L), ``b`` (n, L), ``Bw`` (n, n, L),
+``C`` (p, n, L), ``Dv`` (p, p, L), ``y`` (p, L); the scratch ``Mw`` (n, 2n, L), ``Ui``
+(n, n, L), ``Wt`` (n+1, n+p, L), ``xp`` (n, L), ``res`` (p, L), ``V`` (4, L), ``nis`` (L,)
+(see :func:`carve`) and the integer ``idx`` (2n).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .linalg import _FAST
+
+#: Vehicles per block: enough for full vector registers, small enough for the block's
+#: arrays to stay in the core's cache.
+LANES = 64
+
+
+@njit(cache=True, fastmath=_FAST)
+def _nonzero_columns(M, k, c0, c1, w, idx):
+    """The columns ``c`` in ``[c0, c1)`` where ``M[k, c, :w]`` has a nonzero lane, into ``idx``; returns their count."""
+    zero = M.dtype.type(0)
+    cnt = 0
+    for c in range(c0, c1):
+        nonzero = 0
+        for l in range(w):  # a count rather than an early exit: it vectorises
+            nonzero += M[k, c, l] != zero
+        if nonzero:
+            idx[cnt] = c
+            cnt += 1
+    return cnt
+
+
+@njit(cache=True, fastmath=_FAST)
+def _reflect(M, k, piv, c0, c1, r0, r1, w, idx, V):
+    """:func:`estimators.linalg._reflect` (sparse) in every lane; ``V`` (4, L) scratch.
+
+    A lane whose row is zero is left as it is (scale 0, sign +1), as the one-vehicle
+    reflector returns early there.
+    """
+    zero = M.dtype.type(0)
+    one = M.dtype.type(1)
+    cnt = _nonzero_columns(M, k, c0, c1, w, idx)
+    vp, scale, sign, d = V[0], V[1], V[2], V[3]
+    for l in range(w):
+        d[l] = M[k, piv, l] * M[k, piv, l]
+    for t in range(cnt):
+        c = idx[t]
+        for l in range(w):
+            d[l] += M[k, c, l] * M[k, c, l]
+    for l in range(w):
+        ss = d[l]
+        alpha = M[k, piv, l]
+        nrm = np.sqrt(ss)
+        v = alpha + nrm if alpha >= zero else alpha - nrm
+        vp[l] = v
+        scale[l] = one / (nrm * abs(v)) if ss != zero else zero
+        sign[l] = -one if alpha >= zero and ss != zero else one
+        M[k, piv, l] = nrm if ss != zero else alpha
+    for r in range(r0, r1):
+        for l in range(w):
+            d[l] = vp[l] * M[r, piv, l]
+        for t in range(cnt):
+            c = idx[t]
+            for l in range(w):
+                d[l] += M[k, c, l] * M[r, c, l]
+        for l in range(w):
+            d[l] *= scale[l]
+            M[r, piv, l] = sign[l] * (M[r, piv, l] - d[l] * vp[l])
+        for t in range(cnt):
+            c = idx[t]
+            for l in range(w):
+                M[r, c, l] -= d[l] * M[k, c, l]
+    for t in range(cnt):
+        c = idx[t]
+        for l in range(w):
+            M[k, c, l] = zero
+
+
+@njit(cache=True, fastmath=_FAST)
+def _upper_inverse(M, c0, transposed, w, X):
+    """:func:`estimators.linalg._upper_inverse` in every lane: ``X = U⁻¹`` (n, n, L).
+
+    ``U`` is read from the upper triangle of ``M[:, c0:c0+n]``, or with ``transposed``
+    from the lower triangle of ``M[:n, :n]`` (``U = M[:n, :n]ᵀ``); a view would not be
+    contiguous along the lanes, which the vectorised loops need.
+    """
+    zero = X.dtype.type(0)
+    one = X.dtype.type(1)
+    n = X.shape[0]
+    for i in range(n - 1, -1, -1):
+        for j in range(n):
+            for l in range(w):
+                X[i, j, l] = zero
+        for k in range(i + 1, n):
+            r, c = (k, i) if transposed else (i, c0 + k)
+            for j in range(k, n):
+                for l in range(w):
+                    X[i, j, l] += M[r, c, l] * X[k, j, l]
+        d = (i, i) if transposed else (i, c0 + i)
+        for l in range(w):
+            X[i, i, l] = one / M[d[0], d[1], l]
+        for j in range(i + 1, n):
+            for l in range(w):
+                X[i, j, l] = -X[i, j, l] * X[i, i, l]
+
+
+@njit(cache=True, fastmath=_FAST)
+def _predict(w, x, S, A, b, Bw, Mw, xp, idx):
+    """``Mw = [Bw, A S]`` and ``xp = A x + b``; ``S`` is read in its upper triangle."""
+    zero = x.dtype.type(0)
+    n = x.shape[0]
+    for i in range(n):
+        cnt = _nonzero_columns(A, i, 0, n, w, idx)
+        for c in range(n):
+            for l in range(w):
+                Mw[i, c, l] = zero
+        for l in range(w):
+            Mw[i, i, l] = Bw[i, i, l]
+        for j in range(n):
+            for l in range(w):
+                Mw[i, n + j, l] = zero
+            for t in range(cnt):
+                k = idx[t]
+                if k > j:
+                    break
+                for l in range(w):
+                    Mw[i, n + j, l] += A[i, k, l] * S[k, j, l]
+        for l in range(w):
+            xp[i, l] = b[i, l]
+        for t in range(cnt):
+            k = idx[t]
+            for l in range(w):
+                xp[i, l] += A[i, k, l] * x[k, l]
+
+
+@njit(cache=True, fastmath=_FAST)
+def _information_rows(w, C, Dv, y, xp, Ui, Wt, res, V):
+    """``Wt = [[U⁻ᵀ, (Dv⁻¹ C)ᵀ], [0, (Dv⁻¹ res)ᵀ]]`` with the innovation ``res = y - C xp``."""
+    zero = Wt.dtype.type(0)
+    one = Wt.dtype.type(1)
+    n = xp.shape[0]
+    p = y.shape[0]
+    for j in range(n):
+        for i in range(n):
+            for l in range(w):
+                Wt[j, i, l] = Ui[i, j, l]
+    for i in range(p):
+        for l in range(w):
+            res[i, l] = y[i, l]
+        for k in range(n):
+            for l in range(w):
+                res[i, l] -= C[i, k, l] * xp[k, l]
+    for i in range(p):
+        for l in range(w):
+            V[0, l] = one / Dv[i, i, l]
+        for j in range(n):
+            for l in range(w):
+                Wt[j, n + i, l] = C[i, j, l] * V[0, l]
+        for l in range(w):
+            Wt[n, n + i, l] = res[i, l] * V[0, l]
+    for j in range(n):
+        for l in range(w):
+            Wt[n, j, l] = zero
+
+
+@njit(cache=True, fastmath=_FAST)
+def _finish(w, Wt, xp, x, S, nis):
+    """From the triangularised ``Wt``: ``S = Ra⁻¹``, ``x = xp + S z1``, ``nis = |z2|²``."""
+    n = x.shape[0]
+    p = Wt.shape[1] - n
+    _upper_inverse(Wt, 0, True, w, S)
+    for i in range(n):
+        for l in range(w):
+            x[i, l] = S[i, i, l] * Wt[n, i, l]
+        for k in range(i + 1, n):
+            for l in range(w):
+                x[i, l] += S[i, k, l] * Wt[n, k, l]
+        for l in range(w):
+            x[i, l] += xp[i, l]
+    for l in range(w):
+        nis[l] = Wt[n, n, l] * Wt[n, n, l]
+    for i in range(n + 1, n + p):
+        for l in range(w):
+            nis[l] += Wt[n, i, l] * Wt[n, i, l]
+
+
+@njit(cache=True, fastmath=_FAST)
+def structured(w, model, scratch, idx):
+    """One structured step of lanes ``[0, w)`` in place: ``x``, ``S`` become ``x[k+1]``, ``S[k+1]``.
+
+    ``model = (x, S, A, b, Bw, C, Dv, y)``, ``scratch = (Mw, Ui, Wt, xp, res, V, nis)``; on
+    return ``xp = A x + b`` (the prediction), ``res = y - C xp`` (the innovation) and
+    ``nis`` hold the step's values. ``S`` is read in its upper triangle and written whole.
+    """
+    x, S, A, b, Bw, C, Dv, y = model
+    Mw, Ui, Wt, xp, res, V, nis = scratch
+    n = x.shape[0]
+    p = y.shape[0]
+    _predict(w, x, S, A, b, Bw, Mw, xp, idx)
+    for i in range(n - 1, -1, -1):
+        _reflect(Mw, i, n + i, 0, n + i, 0, i, w, idx, V)
+    _upper_inverse(Mw, n, False, w, Ui)
+    _information_rows(w, C, Dv, y, xp, Ui, Wt, res, V)
+    for j in range(n):
+        _reflect(Wt, j, j, n, n + p, j + 1, n + 1, w, idx, V)
+    _finish(w, Wt, xp, x, S, nis)
+
+
+@njit(cache=True)
+def workspace_size(n, p):
+    """Length of the flat buffer that :func:`carve` splits."""
+    return LANES * (4 * n * n + p * n + p * p + 2 * n * n + (n + 1) * (n + p) + 3 * n + 2 * p + 5)
+
+
+@njit(cache=True)
+def carve(buf, n, p):
+    """``(model, scratch)`` of :func:`structured` as views of the flat ``buf`` (C-contiguous)."""
+    mats = []
+    o = 0
+    for r, c in ((n, n), (n, n), (n, n), (p, n), (p, p), (n, 2 * n), (n, n), (n + 1, n + p)):
+        mats.append(buf[o:o + r * c * LANES].reshape((r, c, LANES)))
+        o += r * c * LANES
+    vecs = []
+    for r in (n, n, p, n, p, 4, 1):
+        vecs.append(buf[o:o + r * LANES].reshape((r, LANES)))
+        o += r * LANES
+    S, A, Bw, C, Dv, Mw, Ui, Wt = mats
+    x, b, y, xp, res, V, nis = vecs
+    return (x, S, A, b, Bw, C, Dv, y), (Mw, Ui, Wt, xp, res, V, nis[0])
