@@ -6,12 +6,12 @@ lane) and every arithmetic loop runs over the ``w`` used lanes innermost, so tha
 compiler vectorises across vehicles (research/estimation.md §5.1). The branches of a
 reflector become per-lane selects. An exact zero is skipped only where it is zero in every
 lane of the block, so that each lane gets the one-vehicle kernel's result up to the order
-of its sums. ``Bw`` and ``Dv`` must be diagonal (as the vehicle model's are): only their
-diagonals are read.
+of its sums. ``Bw`` and ``Dv`` must be diagonal (as the vehicle model's are) and are
+passed as their diagonals ``bw`` and ``dv``.
 
 Shapes (``n`` states, ``p`` measurements, ``L`` = :data:`LANES`, ``w <= L`` lanes used):
-the model ``x`` (n, L), ``S`` (n, n, L), ``A`` (n, n, L), ``b`` (n, L), ``Bw`` (n, n, L),
-``C`` (p, n, L), ``Dv`` (p, p, L), ``y`` (p, L); the scratch ``Mw`` (n, 2n, L), ``Ui``
+the model ``x`` (n, L), ``S`` (n, n, L), ``A`` (n, n, L), ``b`` (n, L), ``bw`` (n, L),
+``C`` (p, n, L), ``dv`` (p, L), ``y`` (p, L); the scratch ``Mw`` (n, 2n, L), ``Ui``
 (n, n, L), ``Wt`` (n+1, n+p, L), ``xp`` (n, L), ``res`` (p, L), ``V`` (4, L), ``nis`` (L,)
 (see :func:`carve`) and the integer ``idx`` (2n).
 """
@@ -118,7 +118,7 @@ def _upper_inverse(M, c0, transposed, w, X):
 
 
 @njit(cache=True, fastmath=_FAST)
-def _predict(w, x, S, A, b, Bw, Mw, xp, idx):
+def _predict(w, x, S, A, b, bw, Mw, xp, idx):
     """``Mw = [Bw, A S]`` and ``xp = A x + b``; ``S`` is read in its upper triangle."""
     zero = x.dtype.type(0)
     n = x.shape[0]
@@ -128,7 +128,7 @@ def _predict(w, x, S, A, b, Bw, Mw, xp, idx):
             for l in range(w):
                 Mw[i, c, l] = zero
         for l in range(w):
-            Mw[i, i, l] = Bw[i, i, l]
+            Mw[i, i, l] = bw[i, l]
         for j in range(n):
             for l in range(w):
                 Mw[i, n + j, l] = zero
@@ -147,7 +147,7 @@ def _predict(w, x, S, A, b, Bw, Mw, xp, idx):
 
 
 @njit(cache=True, fastmath=_FAST)
-def _information_rows(w, C, Dv, y, xp, Ui, Wt, res, V):
+def _information_rows(w, C, dv, y, xp, Ui, Wt, res, V):
     """``Wt = [[U⁻ᵀ, (Dv⁻¹ C)ᵀ], [0, (Dv⁻¹ res)ᵀ]]`` with the innovation ``res = y - C xp``."""
     zero = Wt.dtype.type(0)
     one = Wt.dtype.type(1)
@@ -165,7 +165,7 @@ def _information_rows(w, C, Dv, y, xp, Ui, Wt, res, V):
                 res[i, l] -= C[i, k, l] * xp[k, l]
     for i in range(p):
         for l in range(w):
-            V[0, l] = one / Dv[i, i, l]
+            V[0, l] = one / dv[i, l]
         for j in range(n):
             for l in range(w):
                 Wt[j, n + i, l] = C[i, j, l] * V[0, l]
@@ -201,19 +201,19 @@ def _finish(w, Wt, xp, x, S, nis):
 def structured(w, model, scratch, idx):
     """One structured step of lanes ``[0, w)`` in place: ``x``, ``S`` become ``x[k+1]``, ``S[k+1]``.
 
-    ``model = (x, S, A, b, Bw, C, Dv, y)``, ``scratch = (Mw, Ui, Wt, xp, res, V, nis)``; on
+    ``model = (x, S, A, b, bw, C, dv, y)``, ``scratch = (Mw, Ui, Wt, xp, res, V, nis)``; on
     return ``xp = A x + b`` (the prediction), ``res = y - C xp`` (the innovation) and
     ``nis`` hold the step's values. ``S`` is read in its upper triangle and written whole.
     """
-    x, S, A, b, Bw, C, Dv, y = model
+    x, S, A, b, bw, C, dv, y = model
     Mw, Ui, Wt, xp, res, V, nis = scratch
     n = x.shape[0]
     p = y.shape[0]
-    _predict(w, x, S, A, b, Bw, Mw, xp, idx)
+    _predict(w, x, S, A, b, bw, Mw, xp, idx)
     for i in range(n - 1, -1, -1):
         _reflect(Mw, i, n + i, 0, n + i, 0, i, w, idx, V)
     _upper_inverse(Mw, n, False, w, Ui)
-    _information_rows(w, C, Dv, y, xp, Ui, Wt, res, V)
+    _information_rows(w, C, dv, y, xp, Ui, Wt, res, V)
     for j in range(n):
         _reflect(Wt, j, j, n, n + p, j + 1, n + 1, w, idx, V)
     _finish(w, Wt, xp, x, S, nis)
@@ -222,7 +222,7 @@ def structured(w, model, scratch, idx):
 @njit(cache=True)
 def workspace_size(n, p):
     """Length of the flat buffer that :func:`carve` splits."""
-    return LANES * (4 * n * n + p * n + p * p + 2 * n * n + (n + 1) * (n + p) + 3 * n + 2 * p + 5)
+    return LANES * (3 * n * n + p * n + 2 * n * n + (n + 1) * (n + p) + 4 * n + 3 * p + 5)
 
 
 @njit(cache=True)
@@ -230,13 +230,13 @@ def carve(buf, n, p):
     """``(model, scratch)`` of :func:`structured` as views of the flat ``buf`` (C-contiguous)."""
     mats = []
     o = 0
-    for r, c in ((n, n), (n, n), (n, n), (p, n), (p, p), (n, 2 * n), (n, n), (n + 1, n + p)):
+    for r, c in ((n, n), (n, n), (p, n), (n, 2 * n), (n, n), (n + 1, n + p)):
         mats.append(buf[o:o + r * c * LANES].reshape((r, c, LANES)))
         o += r * c * LANES
     vecs = []
-    for r in (n, n, p, n, p, 4, 1):
+    for r in (n, n, n, p, p, n, p, 4, 1):
         vecs.append(buf[o:o + r * LANES].reshape((r, LANES)))
         o += r * LANES
-    S, A, Bw, C, Dv, Mw, Ui, Wt = mats
-    x, b, y, xp, res, V, nis = vecs
-    return (x, S, A, b, Bw, C, Dv, y), (Mw, Ui, Wt, xp, res, V, nis[0])
+    S, A, C, Mw, Ui, Wt = mats
+    x, b, bw, dv, y, xp, res, V, nis = vecs
+    return (x, S, A, b, bw, C, dv, y), (Mw, Ui, Wt, xp, res, V, nis[0])

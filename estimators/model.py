@@ -126,12 +126,16 @@ def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
     Bw[:] = 0.0
     C[:] = 0.0
     Dv[:] = 0.0
-    build_nonzeros(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y)
+    n, p = Bw.shape[0], Dv.shape[0]
+    build_nonzeros(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw.reshape(-1)[::n + 1], C, Dv.reshape(-1)[::p + 1], y)
 
 
 @njit(cache=True)
-def build_nonzeros(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
-    """:func:`build` into ``A, b, Bw, C, Dv`` that are zero already: only the model's nonzero entries are written."""
+def build_nonzeros(X, Tb, y_meas, steer, prm, n_meas, A, b, bw, C, dv, y):
+    """:func:`build` into ``A, b, C`` that are zero already (only their nonzero entries are written).
+
+    ``Bw`` and ``Dv`` are diagonal: their diagonals ``bw`` (13) and ``dv`` (n_meas) are written whole.
+    """
     T, m, Iz, Iw, Rw = prm[_dt], prm[_m], prm[_Iz], prm[_Iw], prm[_Rw]
     Lf, Lr, Tf, Tr = prm[_Lf], prm[_Lr], prm[_Tf], prm[_Tr]
     c, s = np.cos(steer), np.sin(steer)
@@ -156,21 +160,21 @@ def build_nonzeros(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
             A[3 + i, 7 + i] = T * Rw / Iw
             b[3 + i] = -T * Tb[i] / Iw
     sq = np.sqrt(T)
-    Bw[0, 0] = prm[_qa] * sq
-    Bw[1, 1] = prm[_qa] * sq
-    Bw[2, 2] = prm[_qr] * sq
+    bw[0] = prm[_qa] * sq
+    bw[1] = prm[_qa] * sq
+    bw[2] = prm[_qr] * sq
     g = np.sqrt(1.0 - prm[_phi] * prm[_phi])
     for i in range(4):
-        Bw[3 + i, 3 + i] = prm[_qw] * sq
+        bw[3 + i] = prm[_qw] * sq
     for j in range(6):
-        Bw[7 + j, 7 + j] = force_std(prm, j) * g
+        bw[7 + j] = force_std(prm, j) * g
     for i in range(5):
         C[2 + i, 2 + i] = 1.0
-    Dv[0, 0], Dv[1, 1], Dv[2, 2] = prm[_sax], prm[_say], prm[_sr]
+    dv[0], dv[1], dv[2] = prm[_sax], prm[_say], prm[_sr]
     for i in range(7):
         y[i] = y_meas[i]
     for i in range(4):
-        Dv[3 + i, 3 + i] = prm[_sw]
+        dv[3 + i] = prm[_sw]
     if n_meas == 7:
         return
     vmin = prm[_vmin]
@@ -197,7 +201,7 @@ def build_nonzeros(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
         sat = 0.0
         if Tb[i] > 0.0:
             sat = max(abs(s_hat) - prm[_lsr] * abs(X[7 + i]) / (prm[_cs] * Fz) - prm[_lrng] - 3.0 * Rw * prm[_sw] / vbar, 0.0)
-        Dv[row, row] = prm[_lv] + vbar * (prm[_ls] + prm[_lg] * excess + prm[_lf] * rho * rho + prm[_lsat] * sat)
+        dv[row] = prm[_lv] + vbar * (prm[_ls] + prm[_lg] * excess + prm[_lf] * rho * rho + prm[_lsat] * sat)
         y[row] = 0.0
     vx_bar = max(X[0], vmin)
     for j in range(2):
@@ -208,7 +212,7 @@ def build_nonzeros(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
         C[row, 1] = Ca / vx_bar
         C[row, 2] = (Lf if j == 0 else -Lr) * Ca / vx_bar
         rho = abs(X[11 + j]) / (prm[_mu] * Fz)
-        Dv[row, row] = Fz * (prm[_lat] + prm[_latg] * rho * rho + prm[_lats] * (front_excess if j == 0 else rear_excess))
+        dv[row] = Fz * (prm[_lat] + prm[_latg] * rho * rho + prm[_lats] * (front_excess if j == 0 else rear_excess))
         y[row] = Ca * steer if j == 0 else 0.0
 
 

@@ -17,13 +17,22 @@ _vmin, _sw = IDX["slip_v_min"], IDX["sigma_omega"]
 
 
 @njit(cache=True)
+def _finite(a):
+    """Whether every entry of the C-contiguous ``a`` is finite (a loop: no temporary array)."""
+    for v in a.ravel():
+        if not np.isfinite(v):
+            return False
+    return True
+
+
+@njit(cache=True)
 def _first_bad(Tb, Y, steer):
     """0 when all inputs are finite, else 1 (brake_torque), 2 (y) or 3 (steer)."""
-    if not np.all(np.isfinite(Tb)):
+    if not _finite(Tb):
         return 1
-    if not np.all(np.isfinite(Y)):
+    if not _finite(Y):
         return 2
-    if not np.all(np.isfinite(steer)):
+    if not _finite(steer):
         return 3
     return 0
 
@@ -89,17 +98,17 @@ def _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
     """:func:`_run_range` in blocks of :data:`estimators.lanes.LANES` vehicles (:func:`estimators.lanes.structured`)."""
     n = N_STATE
     model, scratch = lanes.carve(buf, n, p)
-    x, Sl, A, b, Bw, C, Dv, y = model
+    x, Sl, A, b, bw, C, dv, y = model
     res, nis = scratch[4], scratch[6]
     for v0 in range(lo, hi, lanes.LANES):
         w = min(lanes.LANES, hi - v0)
-        for a in (A, Bw, C, Dv):
-            a[..., :w] = 0.0
+        A[..., :w] = 0.0
+        C[..., :w] = 0.0
         b[:, :w] = 0.0
         for l in range(w):
             v = v0 + l
-            build_nonzeros(X[v], Tb[v], Y[v], steer[v], prm, p, A[:, :, l], b[:, l], Bw[:, :, l], C[:, :, l],
-                           Dv[:, :, l], y[:, l])  # fmt: skip
+            build_nonzeros(X[v], Tb[v], Y[v], steer[v], prm, p, A[:, :, l], b[:, l], bw[:, l], C[:, :, l], dv[:, l],
+                           y[:, l])  # fmt: skip
         for i in range(n):  # into the lanes and back row by row: a row of the block stays in the L1 cache
             for l in range(w):
                 x[i, l] = X[v0 + l, i]
