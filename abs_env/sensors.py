@@ -14,7 +14,9 @@ import math
 from dataclasses import dataclass, fields
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
+
+from abs_env.parallel import thread_chunks
 
 CHANNELS = ("ax", "ay", "r", "omega_fl", "omega_fr", "omega_rl", "omega_rr", "steer",
             "brake_fl", "brake_fr", "brake_rl", "brake_rr")
@@ -143,10 +145,15 @@ class Sensors:
         idx = np.arange(self.num_vehicles) if indices is None else np.asarray(indices, dtype=np.int64)
         c, f = self.config, self.faults
         out = np.empty((len(idx), NC))
-        _measure(idx, self._rng_state, self._random_faults, truth["t"], truth["ax"], truth["ay"], truth["r"], truth["omega"], truth["steer"],
-                 truth["brake_torque"], self._bias, self._sigma, self._scale, self._fresh, self._last, self._delayed,
-                 self._stuck, c.brake_relative_sigma, c.wheel_speed_quantum, c.steer_quantum, f.spike, f.spike_size,
-                 f.dropout, f.stuck_time, f.latency, out)
+        args = (idx, self._rng_state, self._random_faults, truth["t"], truth["ax"], truth["ay"], truth["r"],
+                truth["omega"], truth["steer"], truth["brake_torque"], self._bias, self._sigma, self._scale,
+                self._fresh, self._last, self._delayed, self._stuck, c.brake_relative_sigma, c.wheel_speed_quantum,
+                c.steer_quantum, f.spike, f.spike_size, f.dropout, f.stuck_time, f.latency, out)
+        chunks = thread_chunks(len(idx))
+        if chunks == 1:
+            _measure_range(0, len(idx), *args)
+        else:
+            _measure_chunks(chunks, *args)
         return out
 
 
@@ -183,12 +190,13 @@ def _normal_pair(state) -> tuple[float, float]:
 
 
 @njit(cache=True)
-def _measure(idx, rng_state, random_faults, t, ax, ay, yaw_rate, omega, steer, brake, bias, sigma, scale, fresh, last,
-             delayed, stuck, brake_rel, wheel_q, steer_q, spike_p, spike_size, dropout_p, stuck_time, latency, out):
-    """Noise, bias, quantisation and faults for vehicles idx (each with its own random stream)."""
+def _measure_range(lo, hi, idx, rng_state, random_faults, t, ax, ay, yaw_rate, omega, steer, brake, bias, sigma, scale,
+                   fresh, last, delayed, stuck, brake_rel, wheel_q, steer_q, spike_p, spike_size, dropout_p, stuck_time,
+                   latency, out):
+    """Noise, bias, quantisation and faults for vehicles idx[lo:hi] (each with its own random stream)."""
     true = np.empty(NC)
     d = np.zeros(3 * NC + 4)  # NC + 4 normals, then 2 NC uniforms (spikes, dropouts)
-    for j in range(idx.shape[0]):
+    for j in range(lo, hi):
         n = idx[j]
         state = rng_state[n]
         for k in range(0, NC + 4, 2):
@@ -223,3 +231,14 @@ def _measure(idx, rng_state, random_faults, t, ax, ay, yaw_rate, omega, steer, b
             else:
                 out[j, k] = y
         fresh[n] = False
+
+
+@njit(cache=True, parallel=True)
+def _measure_chunks(chunks, idx, rng_state, random_faults, t, ax, ay, yaw_rate, omega, steer, brake, bias, sigma, scale,
+                    fresh, last, delayed, stuck, brake_rel, wheel_q, steer_q, spike_p, spike_size, dropout_p,
+                    stuck_time, latency, out):
+    m = idx.shape[0]
+    for c in prange(chunks):
+        _measure_range(c * m // chunks, (c + 1) * m // chunks, idx, rng_state, random_faults, t, ax, ay, yaw_rate,
+                       omega, steer, brake, bias, sigma, scale, fresh, last, delayed, stuck, brake_rel, wheel_q,
+                       steer_q, spike_p, spike_size, dropout_p, stuck_time, latency, out)

@@ -73,3 +73,19 @@ def test_fault_and_config_validation():
     with pytest.raises(ValueError, match="accel_sigma"):
         SensorConfig(accel_sigma=-1.0)
     assert len(CHANNELS) == NC
+
+
+def test_a_threaded_batch_equals_vehicles_measured_one_by_one():
+    n = 200  # large enough to be split over threads
+    faults = SensorFaults(dropout=0.1, spike=0.05, latency=1)
+    batch = _sensors(n, faults=faults, seed=7)
+    singles = [Sensors(1, SensorConfig(), faults) for _ in range(n)]
+    for i, s in enumerate(singles):
+        s.reset([np.random.default_rng(7 + i)], np.arange(1), np.ones(1))
+    for step in range(3):
+        truth = _truth(n, t=0.01 * step)
+        expected = np.vstack([s.measure({k: v[i : i + 1] for k, v in truth.items()}) for i, s in enumerate(singles)])
+        assert np.array_equal(batch.measure(truth), expected)
+    subset = np.array([3, 150, 199])
+    expected = np.vstack([singles[i].measure({k: v[i : i + 1] for k, v in _truth(n).items()}) for i in subset])
+    assert np.array_equal(batch.measure(_truth(n), subset), expected)
