@@ -29,7 +29,7 @@ class ABSVecEnv(VecEnv):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         self.core = ABSCore(int(num_envs), **kwargs)
-        self.render_mode = None
+        self.render_mode = None  # the batched core does not render
         super().__init__(int(num_envs), observation_space(), action_space(self.core.action_mode))
         self._seeds: list[int | None] = [None] * self.num_envs
         self._rngs = [seeding.np_random()[0] for _ in range(self.num_envs)]
@@ -70,7 +70,9 @@ class ABSVecEnv(VecEnv):
         pass
 
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-        return [getattr(self.core, attr_name) for _ in self._get_indices(indices)]
+        """The core's attribute (shared by all environments), else the adapter's own (``render_mode``)."""
+        owner = self.core if hasattr(self.core, attr_name) else self
+        return [getattr(owner, attr_name) for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
         setattr(self.core, attr_name, value)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -181,7 +183,9 @@ def test_million_random_steps_stay_finite():
 def test_ppo_smoke_run_through_the_sb3_adapter():
     from stable_baselines3 import PPO
 
-    venv = abs_env.sb3.make_vec_env(num_envs=4, seed=0, scenario="straight_wet")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # SB3 warns when it cannot read the environments' render_mode
+        venv = abs_env.sb3.make_vec_env(num_envs=4, seed=0, scenario="straight_wet")
     model = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, n_epochs=1, seed=0, device="cpu")
     model.learn(total_timesteps=2048)
     assert model.num_timesteps >= 2048
