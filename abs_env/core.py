@@ -225,6 +225,7 @@ class ABSCore:
         self.meas[idx] = self.sensors.measure(truth, idx)
         wheel = self.meas[idx, OMEGA : OMEGA + 4]
         self.estimator.reset(idx, vx0=wheel.mean(axis=1) * self.base_params.wheel_radius, omega0=wheel)
+        self.est = self.estimator.current
         self._driver(truth["t"])
         self._prev_dist[idx] = truth["distance"][idx]
         self._prev_speed[idx] = np.hypot(truth["vx"][idx], truth["vy"][idx])

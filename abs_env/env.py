@@ -53,10 +53,10 @@ def true_info(core: ABSCore, i: int | slice) -> dict[str, np.ndarray]:
 
 
 def estimate_info(core: ABSCore, i: int | slice) -> dict[str, Any]:
-    """Estimate of env i (copies: an environment reset rewrites the current estimate in place)."""
+    """Estimate of env i: views of the step's own estimate arrays (new every step and at reset, never overwritten)."""
     est = core.est
-    out = {k: np.array(v[i]) for k, v in est.items() if k != "std"}
-    out["std"] = {k: np.array(v[i]) for k, v in est["std"].items()}
+    out = {k: v[i] for k, v in est.items() if k != "std"}
+    out["std"] = {k: v[i] for k, v in est["std"].items()}
     return out
 
 

@@ -42,9 +42,14 @@ class EstimatorStage:
         self.current["std"].update(omega=np.ones((num_envs, 4)), Fx=np.ones((num_envs, 4)), slip=np.ones((num_envs, 4)))
 
     def reset(self, indices: np.ndarray, vx0: np.ndarray, omega0: np.ndarray) -> None:
-        """Restart the estimates of `indices` from free rolling at vx0 (m/s) with wheel speeds omega0 (rad/s)."""
+        """Restart the estimates of `indices` from free rolling at vx0 (m/s) with wheel speeds omega0 (rad/s).
+
+        ``current`` becomes a new dict of new arrays: dicts handed out before stay as they were.
+        """
         self.estimator.reset(vx0=vx0, omega0=omega0, indices=indices)
-        c = self.current
+        c = {k: v.copy() for k, v in self.current.items() if k != "std"}
+        c["std"] = {k: v.copy() for k, v in self.current["std"].items()}
+        self.current = c
         c["vx"][indices], c["vy"][indices], c["r"][indices] = vx0, 0.0, 0.0
         c["omega"][indices] = omega0
         c["Fx"][indices], c["Fyf"][indices], c["Fyr"][indices], c["nis"][indices] = 0.0, 0.0, 0.0, 0.0

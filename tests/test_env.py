@@ -128,6 +128,18 @@ def test_true_mode_carries_truth_and_estimated_mode_differs():
         assert all(close.values()) == (mode == "true"), (mode, close)
 
 
+def test_infos_handed_out_are_not_changed_by_later_steps_or_resets():
+    env = gym.make(ID, scenario="straight_wet")
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.zeros(4, dtype=np.float32))
+    kept = {part: {k: np.array(v, copy=True) for k, v in info[part].items() if k != "std"} for part in ("true", "estimate")}
+    env.step(np.zeros(4, dtype=np.float32))
+    env.reset(seed=1)
+    for part, values in kept.items():
+        for k, v in values.items():
+            assert np.array_equal(np.asarray(info[part][k]), v), (part, k)
+
+
 def test_locked_wheel_stop_metrics():
     """No ABS, full demand: all wheels lock; the stop is within 3 % of v²/(2 mu_slide g)."""
     env = gym.make(ID, scenario="straight_dry", obs_mode="true")
