@@ -24,6 +24,14 @@ _P = VehicleParams.paper_sedan()
 BRAKE_MAX = _P.brake_max  # N m per wheel, the torque action's full scale
 
 
+def _wheel_loads(ax: float) -> np.ndarray:
+    """Vertical wheel loads (4,) N: static plus the longitudinal transfer m ax h / 2L from the
+    measured ax (> 0 onto the rear while braking), at least 10 % of the static load."""
+    transfer = _P.mass * ax * _P.cg_height / (2.0 * _P.wheelbase)
+    load = _P.static_wheel_loads + transfer * np.array([-1.0, -1.0, 1.0, 1.0])
+    return np.maximum(load, 0.1 * _P.static_wheel_loads)
+
+
 class Controller:
     """Base: ``reset()``, ``act(obs_dict)`` (N m), and an SB3-style ``predict``."""
 
@@ -95,40 +103,77 @@ class YawControl:
 
 
 class SpeedProbe:
-    """Keeps the speed estimate anchored under sustained braking, as production ABS does.
+    """Keeps the speed estimate anchored under sustained ABS braking, as production ABS does.
 
-    The estimator's speed is anchored by free-rolling wheels (its velocity link); while every
-    wheel brakes at a slip above ``anchor_slip`` it dead-reckons and drifts, which a slip loop
-    would follow. After ``probe_after`` s without an anchored wheel, one rear wheel (alternating)
-    is released until its estimated slip falls below ``anchor_slip`` or ``probe_max`` s pass.
-    probe_after = inf switches it off.
+    The estimator's speed is anchored by wheels in the tyre's linear range (its velocity link):
+    there a wheel's slip is its force over the slip stiffness, so its speed is the car's. Beyond
+    it, and on low friction a slip of a few per cent is already far beyond it (the tyre is
+    saturated), a braked wheel carries no speed information: the estimate dead-reckons, or
+    worse follows the braked wheels, and a slip loop follows it. So a wheel counts as an anchor
+    only while its estimated slip λ̂ is below ``anchor_slip`` and agrees with its estimated
+    friction use μ̂ = F̂x / Fz under the linear tyre, |λ̂ - μ̂ / slip_stiffness| < ``anchor_tol``
+    (an unbraked wheel, μ̂ ≈ 0, is one on any road).
+
+    After ``probe_after`` s of ABS control (some wheel's command held more than ``free_torque``
+    N m below the driver's demand) on low friction (measured deceleration below ``probe_decel``
+    m/s²: long stops, where dead reckoning drifts; a high-friction stop is over in a few seconds
+    and a released wheel there upsets the yaw balance) without an anchor, one rear wheel (alternating) is released
+    until it has spun up to the car's speed or ``probe_max`` s have passed. Spin-up is over when
+    the wheel's estimated slip is below ``anchor_slip`` and its speed rose, over the last
+    ``window`` s, by less than the car's speed change (measured ax) plus ``settle_accel`` m/s² x
+    window: the slip alone is not enough, a low speed estimate makes it small while the wheel
+    still slips. Spin-up takes about λ v Iw / (Rw² μ Fz): 0.5 s from λ = 0.12 at 50 km/h on ice,
+    a few hundredths on asphalt. probe_after = inf switches it off. Times in s.
     """
 
-    def __init__(self, probe_after: float = 1.0, probe_max: float = 0.4, anchor_slip: float = 0.03,
+    def __init__(self, probe_after: float = 1.0, probe_max: float = 1.5, anchor_slip: float = 0.03,
+                 anchor_tol: float = 0.01, slip_stiffness: float = 20.0, window: float = 0.05,
+                 settle_accel: float = 1.5, free_torque: float = 20.0, probe_decel: float = 3.0,
                  dt: float = 0.01) -> None:
-        for key, value in dict(probe_after=probe_after, probe_max=probe_max, anchor_slip=anchor_slip).items():
+        values = dict(probe_after=probe_after, probe_max=probe_max, anchor_slip=anchor_slip, anchor_tol=anchor_tol,
+                      slip_stiffness=slip_stiffness, window=window, settle_accel=settle_accel,
+                      free_torque=free_torque, probe_decel=probe_decel, dt=dt)
+        for key, value in values.items():
             if not value > 0:
                 raise ValueError(f"{key} must be > 0, got {value}")
         self.probe_after, self.probe_max, self.anchor_slip, self.dt = probe_after, probe_max, anchor_slip, dt
+        self.settle_accel, self.free_torque = float(settle_accel), float(free_torque)
+        self.anchor_tol, self.slip_stiffness = float(anchor_tol), float(slip_stiffness)
+        self.probe_decel = float(probe_decel)
+        self.lag = max(int(round(window / dt)), 1)  # periods of the spin-up window
         self.reset()
 
     def reset(self) -> None:
         self.unanchored = 0.0
         self.wheel = -1  # the wheel being released, -1 none
         self.elapsed = 0.0
+        self.history: list[tuple[float, float]] = []  # (wheel speed m/s, ax m/s²) of the released wheel
         self.next_wheel = 2
 
+    def _spun_up(self) -> bool:
+        """Whether the released wheel's speed has stopped rising faster than the car's."""
+        if len(self.history) <= self.lag:
+            return False
+        (start, _), (now, _) = self.history[-1 - self.lag], self.history[-1]
+        car = sum(a for _, a in self.history[-self.lag:]) * self.dt  # m/s, < 0 braking
+        return now - start - car < self.settle_accel * self.lag * self.dt
+
     def apply(self, obs: dict[str, np.ndarray], torque: np.ndarray) -> np.ndarray:
-        """The torque (4,) N m with the probed wheel released."""
+        """The torque (4,) N m with the probed wheel released; ``torque`` is the loop's command."""
         slip = np.abs(np.asarray(obs["slip"], dtype=float))
-        anchored = bool((slip < self.anchor_slip).any())
-        self.unanchored = 0.0 if anchored else self.unanchored + self.dt
+        mu = np.abs(np.asarray(obs["Fx"], dtype=float)) / _wheel_loads(float(obs["ax"]))
+        free = (slip < self.anchor_slip) & (np.abs(slip - mu / self.slip_stiffness) < self.anchor_tol)
+        active = bool((np.asarray(torque) < np.asarray(obs["demand"], dtype=float) - self.free_torque).any())
+        active &= -float(obs["ax"]) < self.probe_decel
+        self.unanchored = self.unanchored + self.dt if active and not free.any() else 0.0
         if self.wheel >= 0:
             self.elapsed += self.dt
-            if slip[self.wheel] < self.anchor_slip or self.elapsed > self.probe_max:
+            self.history.append((float(obs["wheel_speed"][self.wheel]), float(obs["ax"])))
+            if (slip[self.wheel] < self.anchor_slip and self._spun_up()) or self.elapsed > self.probe_max:
                 self.wheel, self.unanchored = -1, 0.0
         elif self.unanchored > self.probe_after:
             self.wheel, self.elapsed, self.next_wheel = self.next_wheel, 0.0, 5 - self.next_wheel
+            self.history = []
         out = np.array(torque, dtype=float)
         if self.wheel >= 0:
             out[self.wheel] = 0.0
@@ -146,7 +191,7 @@ class _SlipLoop:
     """
 
     target_slip: float = 0.12
-    cutoff_speed: float = 3.0
+    cutoff_speed: float = 2.0
     radius: float = _P.wheel_radius
     inertia: float = _P.wheel_inertia
     dt: float = 0.01
@@ -234,6 +279,7 @@ class PISlip(Controller):
         raw = base + scale * self.ki * trial
         limited = self.loop.finish(obs, raw)
         free = (raw == limited) | (np.sign(error) != np.sign(raw - limited))  # integrate unless it winds up
+        free &= np.arange(4) != self.loop.probe.wheel  # nor while the speed probe holds the wheel released
         self.integral = np.where(free, trial, self.integral)
         return self.loop.limit(obs, base + scale * self.ki * self.integral)
 
@@ -273,9 +319,7 @@ class ExtremumSeeking(PISlip):
 
     def target(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         slip = np.asarray(obs["slip"], dtype=float)
-        transfer = _P.mass * float(obs["ax"]) * _P.cg_height / (2.0 * _P.wheelbase)  # N, > 0 onto the rear
-        load = _P.static_wheel_loads + transfer * np.array([-1.0, -1.0, 1.0, 1.0])
-        force = np.asarray(obs["Fx"], dtype=float) / np.maximum(load, 0.1 * _P.static_wheel_loads)
+        force = np.asarray(obs["Fx"], dtype=float) / _wheel_loads(float(obs["ax"]))
         sample = np.stack([slip, force, slip * slip, slip * force])
         if self.moments is None:
             self.moments = sample
