@@ -110,24 +110,24 @@ class SpeedProbe:
     it, and on low friction a slip of a few per cent is already far beyond it (the tyre is
     saturated), a braked wheel carries no speed information: the estimate dead-reckons, or
     worse follows the braked wheels, and a slip loop follows it. So a wheel counts as an anchor
-    only while its estimated slip λ̂ is below ``anchor_slip`` and agrees with its estimated
-    friction use μ̂ = F̂x / Fz under the linear tyre, |λ̂ - μ̂ / slip_stiffness| < ``anchor_tol``
-    (an unbraked wheel, μ̂ ≈ 0, is one on any road).
+    once its estimated slip λ̂ has been below ``anchor_slip`` and in agreement with its estimated
+    friction use μ̂ = F̂x / Fz under the linear tyre, |λ̂ - μ̂ / slip_stiffness| < ``anchor_tol``,
+    for ``window`` s (not a single noisy sample; an unbraked wheel, μ̂ ≈ 0, is one on any road).
 
     After ``probe_after`` s of ABS control (some wheel's command held more than ``free_torque``
     N m below the driver's demand) on low friction (measured deceleration below ``probe_decel``
     m/s²: long stops, where dead reckoning drifts; a high-friction stop is over in a few seconds
     and a released wheel there upsets the yaw balance) without an anchor, one rear wheel (alternating) is released
     until it has spun up to the car's speed or ``probe_max`` s have passed. Spin-up is over when
-    the wheel's estimated slip is below ``anchor_slip`` and its speed rose, over the last
-    ``window`` s, by less than the car's speed change (measured ax) plus ``settle_accel`` m/s² x
-    window: the slip alone is not enough, a low speed estimate makes it small while the wheel
-    still slips. Spin-up takes about λ v Iw / (Rw² μ Fz): 0.5 s from λ = 0.12 at 50 km/h on ice,
+    the wheel's estimated slip is below ``anchor_slip`` and its acceleration over the last
+    ``window`` s (least-squares slope of its speed) exceeds the measured ax by less than
+    ``settle_accel`` m/s²: the slip alone is not enough, a low speed estimate makes it small
+    while the wheel still slips. Spin-up takes about λ v Iw / (Rw² μ Fz): 0.5 s from λ = 0.12 at 50 km/h on ice,
     a few hundredths on asphalt. probe_after = inf switches it off. Times in s.
     """
 
     def __init__(self, probe_after: float = 1.0, probe_max: float = 1.5, anchor_slip: float = 0.03,
-                 anchor_tol: float = 0.01, slip_stiffness: float = 20.0, window: float = 0.05,
+                 anchor_tol: float = 0.01, slip_stiffness: float = 20.0, window: float = 0.1,
                  settle_accel: float = 1.5, free_torque: float = 20.0, probe_decel: float = 3.0,
                  dt: float = 0.01) -> None:
         values = dict(probe_after=probe_after, probe_max=probe_max, anchor_slip=anchor_slip, anchor_tol=anchor_tol,
@@ -149,20 +149,24 @@ class SpeedProbe:
         self.elapsed = 0.0
         self.history: list[tuple[float, float]] = []  # (wheel speed m/s, ax m/s²) of the released wheel
         self.next_wheel = 2
+        self.anchor_count = np.zeros(4, dtype=int)  # periods each wheel has looked like an anchor
 
     def _spun_up(self) -> bool:
         """Whether the released wheel's speed has stopped rising faster than the car's."""
-        if len(self.history) <= self.lag:
+        if len(self.history) < self.lag:
             return False
-        (start, _), (now, _) = self.history[-1 - self.lag], self.history[-1]
-        car = sum(a for _, a in self.history[-self.lag:]) * self.dt  # m/s, < 0 braking
-        return now - start - car < self.settle_accel * self.lag * self.dt
+        speed, ax = np.array(self.history[-self.lag:]).T
+        t = np.arange(self.lag) * self.dt
+        slope = np.polyfit(t, speed, 1)[0]  # m/s², the wheel's acceleration
+        return slope - ax.mean() < self.settle_accel
 
     def apply(self, obs: dict[str, np.ndarray], torque: np.ndarray) -> np.ndarray:
         """The torque (4,) N m with the probed wheel released; ``torque`` is the loop's command."""
         slip = np.abs(np.asarray(obs["slip"], dtype=float))
         mu = np.abs(np.asarray(obs["Fx"], dtype=float)) / _wheel_loads(float(obs["ax"]))
         free = (slip < self.anchor_slip) & (np.abs(slip - mu / self.slip_stiffness) < self.anchor_tol)
+        self.anchor_count = np.where(free, self.anchor_count + 1, 0)
+        free = self.anchor_count >= self.lag
         active = bool((np.asarray(torque) < np.asarray(obs["demand"], dtype=float) - self.free_torque).any())
         active &= -float(obs["ax"]) < self.probe_decel
         self.unanchored = self.unanchored + self.dt if active and not free.any() else 0.0
@@ -301,7 +305,7 @@ class ExtremumSeeking(PISlip):
     name = "extremum_seeking"
 
     def __init__(self, target_slip: float = 0.12, dither: float = 0.15, frequency: float = 5.0, gain: float = 1.0,
-                 window: float = 0.15, slip_min: float = 0.005, slip_max: float = 0.3, **pi) -> None:
+                 window: float = 0.15, slip_min: float = 0.05, slip_max: float = 0.3, **pi) -> None:
         for key, value in dict(dither=dither, frequency=frequency, gain=gain, window=window).items():
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{key} must be a finite number > 0, got {value}")
