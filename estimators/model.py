@@ -30,9 +30,11 @@ measured depends on vx or vy (observability rank 11 of 13, null space e_vx, e_vy
   ``0 = Vc(vx, vy, r) - Rw ω - (V̄c / Cs) Fx + ε`` with the wheel-heading speed ``Vc`` of
   :mod:`estimators.kinematics`, ``Cs = slip_stiffness * Fz_static`` and ``V̄c = max(|V̂c|, v_min)``
   frozen at the current estimate (as ``r*`` is). Its std ``link_speed_std + V̄c *
-  (link_slip_std + link_slip_gain * max(|ŝ| - link_slip_range, 0) + link_force_gain * ρ²)``
-  is small in the linear tire range and grows with the estimated slip ``ŝ`` (current
-  velocity estimate, measured wheel speed; catches saturation on low friction) and with the
+  (link_slip_std + link_slip_gain * max(ŝ - link_slip_range, 0) + link_force_gain * ρ²)``
+  is small in the linear tire range and grows with the estimated braking slip ``ŝ`` (current
+  velocity estimate, measured wheel speed; catches saturation on low friction; a wheel faster
+  than the estimate, ``ŝ < 0``, keeps the full weight: with brakes only, no wheel outruns the
+  car, so it shows that the estimate is low, typically after a long dead-reckoned stop) and with the
   force utilisation ``ρ = |F̂x| / (μ_max Fz)`` (estimated from the wheel dynamics, independent
   of the velocity estimate, so the gate cannot talk itself into a wrong speed), so that a
   wheel near the friction peak or locked carries little speed information: free-rolling and
@@ -43,12 +45,13 @@ measured depends on vx or vy (observability rank 11 of 13, null space e_vx, e_vy
   linear one), not white noise, and any finite weight drags the speed towards the wheel
   speeds. A braked wheel (``Tb > 0``) whose estimated slip exceeds ``link_sat_ratio`` times
   the slip its estimated force implies under the linear tire, ``|F̂x| / Cs``, by more than
-  ``link_slip_range`` plus three wheel-speed noise stds in slip (``3 Rw sigma_omega / V̄c``)
-  is taken as saturated (its secant slip stiffness has fallen below ``1 / link_sat_ratio`` of
+  three wheel-speed noise stds in slip (``3 Rw sigma_omega / V̄c``) is taken as saturated (its secant slip stiffness has fallen below ``1 / link_sat_ratio`` of
   the linear one, far beyond the friction peak): the excess ``e_sat`` adds
   ``V̄c * link_sat_gain * e_sat`` to the std, which for the default gain switches the link
-  off. ``F̂x`` comes from the wheel dynamics, so the check compares the two independent
-  sources of the link. An unbraked wheel carries no force at any friction and keeps
+  off. No linear-range allowance is added: on ice (μ ≈ 0.05) the tire saturates at
+  λ ≈ 0.01, and a controller that holds the slip at a few per cent there must not find the link
+  on (it would drag the estimate down with the wheels, and the controller with it). ``F̂x``
+  comes from the wheel dynamics, so the check compares the two independent sources of the link. An unbraked wheel carries no force at any friction and keeps
   the link (it is what re-anchors a wrong speed).
 
 Speed constraint (``observable`` variant). The model has brake inputs only, which cannot drive

@@ -78,11 +78,11 @@ class EstimatorParams:
     ``slip_stiffness`` longitudinal slip stiffness per unit wheel load [1],
     ``cornering_stiffness`` axle cornering stiffness per unit axle load [1/rad],
     ``link_speed_std`` [m/s] and ``link_slip_std`` [1] the std of the longitudinal link in
-    the linear tire range, ``link_slip_gain`` [1] its growth with the estimated slip beyond
+    the linear tire range, ``link_slip_gain`` [1] its growth with the estimated braking slip beyond
     ``link_slip_range`` [1], ``link_force_gain`` [1] its growth with the squared force
     utilisation ``|Fx| / (mu_max Fz)``, ``link_sat_gain`` [1] its growth per unit of a braked
     wheel's slip beyond ``link_sat_ratio`` [1] times the slip that its estimated force implies
-    under the linear tire (``|Fx| / (slip_stiffness Fz)``) plus ``link_slip_range`` and three
+    under the linear tire (``|Fx| / (slip_stiffness Fz)``) plus three
     wheel-speed noise stds (a saturated tire on low friction; the default switches the link off
     there), ``link_lat_std`` [1] the std of the lateral link as a
     fraction of axle load, ``link_lat_gain`` [1] its growth with the squared lateral

@@ -100,16 +100,46 @@ def test_yaw_control_keeps_the_heading_on_split_mu_without_steering():
 
 
 def test_speed_probe_releases_a_rear_wheel_after_sustained_braking():
+    """Under ABS control on low friction with no wheel in the tyre's linear range, a rear wheel
+    (alternating) is released; it stays released until its speed stops rising faster than the
+    car's (a low slip estimate alone does not end it), or probe_max."""
     from agents.controllers import SpeedProbe
 
+    def obs(slip, speed=10.0, fx=150.0, ax=-0.5, torque=50.0):
+        return {"slip": np.asarray(slip, float), "Fx": np.full(4, fx), "ax": ax, "torque": np.full(4, torque),
+                "demand": np.full(4, 1500.0), "wheel_speed": np.full(4, speed)}
+
     probe = SpeedProbe(probe_after=0.05, probe_max=0.03, dt=0.01)
-    braked = {"slip": np.full(4, 0.12)}
-    torques = [probe.apply(braked, np.full(4, 900.0)) for _ in range(20)]
+    torques = [probe.apply(obs(np.full(4, 0.12)), np.full(4, 50.0)) for _ in range(20)]
     released = [int(np.flatnonzero(t == 0.0)[0]) if (t == 0.0).any() else -1 for t in torques]
     assert released[:5] == [-1] * 5 and 2 in released and 3 in released  # rear wheels in turn
-    assert probe.apply({"slip": np.array([0.12, 0.12, 0.01, 0.12])}, np.full(4, 900.0)).min() >= 0.0
+    # a small slip that disagrees with the force (a saturated tyre) is no anchor; one that agrees is
+    probe = SpeedProbe(probe_after=0.05, dt=0.01)
+    for _ in range(10):
+        out = probe.apply(obs([0.12, 0.12, 0.02, 0.12]), np.full(4, 50.0))
+    assert probe.wheel >= 0 and out.min() == 0.0
+    probe = SpeedProbe(probe_after=0.05, dt=0.01)
+    for _ in range(20):
+        out = probe.apply(obs([0.12, 0.12, 0.0, 0.12], fx=0.0, torque=0.0), np.full(4, 50.0))
+    assert probe.wheel == -1
+    # a released wheel still spinning up (speed rising at 3 m/s² against ax = -0.5) stays released
+    probe = SpeedProbe(probe_after=0.01, probe_max=1.0, dt=0.01)
+    for k in range(40):
+        probe.apply(obs(np.full(4, 0.01), speed=5.0 + 0.03 * k), np.full(4, 50.0))
+    assert probe.wheel >= 0
+    for k in range(15):
+        probe.apply(obs(np.full(4, 0.01), speed=6.2 - 0.005 * k), np.full(4, 50.0))
+    assert probe.wheel == -1
+    # no probing on high friction or outside ABS control
+    probe = SpeedProbe(probe_after=0.01, dt=0.01)
+    for _ in range(10):
+        probe.apply(obs(np.full(4, 0.12), ax=-8.0), np.full(4, 50.0))
+        probe.apply(obs(np.full(4, 0.12)), np.full(4, 1500.0))
+    assert probe.wheel == -1
     with pytest.raises(ValueError, match="probe_after"):
         SpeedProbe(probe_after=0.0)
+    with pytest.raises(ValueError, match="settle_accel"):
+        SpeedProbe(settle_accel=-1.0)
 
 
 def test_predict_maps_torque_to_the_action_box():

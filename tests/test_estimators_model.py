@@ -63,11 +63,21 @@ def test_speed_link_opens_on_a_saturated_braked_wheel():
         base = P.link_speed_std + vx * (P.link_slip_std + P.link_slip_gain * excess)
         rho = ice[i] / (P.mu_max * loads[i])
         np.testing.assert_allclose(Dv_free[row, row], base + vx * P.link_force_gain * rho**2)
-        sat = s - P.link_sat_ratio * 0.05 / P.slip_stiffness - P.link_slip_range - 3.0 * P.Rw * P.sigma_omega / vx
+        sat = s - P.link_sat_ratio * 0.05 / P.slip_stiffness - 3.0 * P.Rw * P.sigma_omega / vx
         np.testing.assert_allclose(Dv_ice[row, row] - Dv_free[row, row], vx * P.link_sat_gain * sat)
         assert Dv_ice[row, row] > 10.0 * Dv_free[row, row]  # effectively no speed information
         rho = linear[i] / (P.mu_max * loads[i])
         np.testing.assert_allclose(Dv_linear[row, row], base + vx * P.link_force_gain * rho**2)
+
+
+def test_speed_link_keeps_its_weight_for_a_wheel_faster_than_the_estimate():
+    """With brakes only no wheel outruns the car: a wheel 12 % faster than the estimate shows
+    that the estimate is low, and its link keeps the width of the linear range (no slip growth)."""
+    vx = 20.0
+    ahead = model([vx * 1.12 / P.Rw] * 4, [0.0] * 4, [0.0] * 4, vx)[4][0]
+    rolling = model([vx / P.Rw] * 4, [0.0] * 4, [0.0] * 4, vx)[4][0]
+    for row in range(7, 11):
+        np.testing.assert_allclose(ahead[row, row], rolling[row, row])
 
 
 def test_speed_estimate_is_projected_onto_forward_motion():
