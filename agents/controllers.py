@@ -299,13 +299,17 @@ class ExtremumSeeking(PISlip):
     ln λ* moves at ``gain`` e (1/s), clipped to ±gain, within [slip_min, slip_max], while the
     loop regulates (mean slip within 30 % of λ*) and the dither shows in the slip: up the curve
     towards the peak on any surface, which is never told. Searching in log slip lets one rate
-    cover ice (peak λ ≈ 0.01) and dry asphalt (λ ≈ 0.15) alike.
+    cover snow and dry asphalt (peak λ ≈ 0.03 and 0.15) alike. The search stays above
+    ``slip_min``: below a few per cent the slip cannot be told from the estimator's speed error
+    and the wheel-speed noise at low speed (3 σ ≈ 0.1 m/s / v), and on the surfaces whose peak
+    lies there (snow, ice) the friction curve is flat beyond it, so holding λ ≥ 0.08 costs
+    about 2 % of the peak friction and keeps the tyre clearly saturated for the estimator.
     """
 
     name = "extremum_seeking"
 
     def __init__(self, target_slip: float = 0.12, dither: float = 0.15, frequency: float = 5.0, gain: float = 1.0,
-                 window: float = 0.15, slip_min: float = 0.05, slip_max: float = 0.3, **pi) -> None:
+                 window: float = 0.15, slip_min: float = 0.08, slip_max: float = 0.3, **pi) -> None:
         for key, value in dict(dither=dither, frequency=frequency, gain=gain, window=window).items():
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{key} must be a finite number > 0, got {value}")

@@ -186,12 +186,13 @@ def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
         s_hat = slip_ratio(vc[i], Rw * y_meas[3 + i], vmin)[0]
         excess = max(abs(s_hat) - prm[_lrng], 0.0)
         axle_excess[i // 2] = max(axle_excess[i // 2], excess)
-        ahead = max(s_hat - prm[_lrng], 0.0)  # a wheel faster than the estimate (s_hat < 0) keeps the link
+        noise = 3.0 * Rw * prm[_sw] / vbar  # three wheel-speed noise stds in slip
+        grow = excess if s_hat >= 0.0 else min(excess, noise)  # a wheel ahead of the estimate keeps the link
         rho = abs(X[7 + i]) / (prm[_mu] * Fz)
         sat = 0.0
         if Tb[i] > 0.0:
-            sat = max(abs(s_hat) - prm[_lsr] * abs(X[7 + i]) / (prm[_cs] * Fz) - 3.0 * Rw * prm[_sw] / vbar, 0.0)
-        Dv[row, row] = prm[_lv] + vbar * (prm[_ls] + prm[_lg] * ahead + prm[_lf] * rho * rho + prm[_lsat] * sat)
+            sat = max(abs(s_hat) - prm[_lsr] * abs(X[7 + i]) / (prm[_cs] * Fz) - noise, 0.0)
+        Dv[row, row] = prm[_lv] + vbar * (prm[_ls] + prm[_lg] * grow + prm[_lf] * rho * rho + prm[_lsat] * sat)
         y[row] = 0.0
     vx_bar = max(X[0], vmin)
     for j in range(2):
