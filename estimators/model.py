@@ -30,11 +30,13 @@ measured depends on vx or vy (observability rank 11 of 13, null space e_vx, e_vy
   ``0 = Vc(vx, vy, r) - Rw ω - (V̄c / Cs) Fx + ε`` with the wheel-heading speed ``Vc`` of
   :mod:`estimators.kinematics`, ``Cs = slip_stiffness * Fz_static`` and ``V̄c = max(|V̂c|, v_min)``
   frozen at the current estimate (as ``r*`` is). Its std ``link_speed_std + V̄c *
-  (link_slip_std + link_slip_gain * max(ŝ - link_slip_range, 0) + link_force_gain * ρ²)``
+  (link_slip_std + link_slip_gain * e + link_force_gain * ρ²)``, ``e = max(|ŝ| - link_slip_range, 0)``,
   is small in the linear tire range and grows with the estimated braking slip ``ŝ`` (current
-  velocity estimate, measured wheel speed; catches saturation on low friction; a wheel faster
-  than the estimate, ``ŝ < 0``, keeps the full weight: with brakes only, no wheel outruns the
-  car, so it shows that the estimate is low, typically after a long dead-reckoned stop) and with the
+  velocity estimate, measured wheel speed; catches saturation on low friction; for a wheel
+  faster than the estimate, ``ŝ < 0``, the growth stops at three wheel-speed noise stds in slip,
+  ``3 Rw sigma_omega / V̄c``: with brakes only no wheel outruns the car, so such a wheel shows
+  that the estimate is low, typically after a long dead-reckoned stop, and it re-anchors it; the
+  cap at the noise keeps noisy low-speed slips from weighting the two sides unequally) and with the
   force utilisation ``ρ = |F̂x| / (μ_max Fz)`` (estimated from the wheel dynamics, independent
   of the velocity estimate, so the gate cannot talk itself into a wrong speed), so that a
   wheel near the friction peak or locked carries little speed information: free-rolling and

@@ -71,13 +71,16 @@ def test_speed_link_opens_on_a_saturated_braked_wheel():
 
 
 def test_speed_link_keeps_its_weight_for_a_wheel_faster_than_the_estimate():
-    """With brakes only no wheel outruns the car: a wheel 12 % faster than the estimate shows
-    that the estimate is low, and its link keeps the width of the linear range (no slip growth)."""
+    """With brakes only no wheel outruns the car: for a wheel 12 % faster than the estimate the
+    link's growth with slip stops at three wheel-speed noise stds; 12 % slower widens it fully."""
     vx = 20.0
     ahead = model([vx * 1.12 / P.Rw] * 4, [0.0] * 4, [0.0] * 4, vx)[4][0]
+    behind = model([vx * 0.88 / P.Rw] * 4, [0.0] * 4, [0.0] * 4, vx)[4][0]
     rolling = model([vx / P.Rw] * 4, [0.0] * 4, [0.0] * 4, vx)[4][0]
+    noise = 3.0 * P.Rw * P.sigma_omega / vx
     for row in range(7, 11):
-        np.testing.assert_allclose(ahead[row, row], rolling[row, row])
+        np.testing.assert_allclose(ahead[row, row], rolling[row, row] + vx * P.link_slip_gain * noise, rtol=1e-6)
+        assert behind[row, row] > 5.0 * ahead[row, row]
 
 
 def test_speed_estimate_is_projected_onto_forward_motion():
