@@ -188,3 +188,14 @@ def test_compare_harness_writes_csv_table_and_plots(tmp_path):
         assert (out / name).stat().st_size > 1000
     with pytest.raises(ValueError, match="valid"):
         compare(["bang_bang"], ["srekf"], ["estimated"], ["straight_wet"], seeds=1, out_dir=tmp_path)
+
+
+def test_slip_controllers_do_not_lock_on_ice_estimator_fed():
+    """On ice every braked tyre is saturated, so the speed estimate would dead-reckon for the
+    whole 28 s stop; the speed probe keeps it anchored, and the slip loops hand over to the
+    driver only at 2 m/s: no wheel locks above 3 m/s (SPEC §8), the issue-5 limit being 0.1 s."""
+    from agents.harness import run_cell
+
+    for name in ("pi_slip", "extremum_seeking"):
+        rows, _ = run_cell(name, "srekf", "estimated", "straight_ice", range(3))
+        assert max(r["lock_time"] for r in rows) <= 0.1, name
