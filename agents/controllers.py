@@ -189,7 +189,9 @@ class _SlipLoop:
     """Shared parameters of the slip-regulating controllers.
 
     target_slip: braking slip set-point [-]; cutoff_speed: below this vehicle speed (m/s) the
-    driver's demand passes unmodulated (slip is ill-defined near standstill); radius Rw [m] and
+    driver's demand passes unmodulated (slip is ill-defined near standstill). It lies below the
+    3 m/s above which a locked wheel counts (SPEC §8) by a margin for the speed estimate's error
+    after a long low-friction stop (a few tenths of m/s) and the brake's lag; radius Rw [m] and
     inertia Iw [kg m²] of the wheels; dt: control period [s]; k_heading, k_rate: the gains
     of the :class:`YawControl` the loop applies last.
     """
