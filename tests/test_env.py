@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -126,6 +128,18 @@ def test_true_mode_carries_truth_and_estimated_mode_differs():
         assert all(close.values()) == (mode == "true"), (mode, close)
 
 
+def test_infos_handed_out_are_not_changed_by_later_steps_or_resets():
+    env = gym.make(ID, scenario="straight_wet")
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.zeros(4, dtype=np.float32))
+    kept = {part: {k: np.array(v, copy=True) for k, v in info[part].items() if k != "std"} for part in ("true", "estimate")}
+    env.step(np.zeros(4, dtype=np.float32))
+    env.reset(seed=1)
+    for part, values in kept.items():
+        for k, v in values.items():
+            assert np.array_equal(np.asarray(info[part][k]), v), (part, k)
+
+
 def test_locked_wheel_stop_metrics():
     """No ABS, full demand: all wheels lock; the stop is within 3 % of v²/(2 mu_slide g)."""
     env = gym.make(ID, scenario="straight_dry", obs_mode="true")
@@ -181,7 +195,9 @@ def test_million_random_steps_stay_finite():
 def test_ppo_smoke_run_through_the_sb3_adapter():
     from stable_baselines3 import PPO
 
-    venv = abs_env.sb3.make_vec_env(num_envs=4, seed=0, scenario="straight_wet")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # SB3 warns when it cannot read the environments' render_mode
+        venv = abs_env.sb3.make_vec_env(num_envs=4, seed=0, scenario="straight_wet")
     model = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, n_epochs=1, seed=0, device="cpu")
     model.learn(total_timesteps=2048)
     assert model.num_timesteps >= 2048
