@@ -275,7 +275,7 @@ def test_inputs_in_any_form_give_the_same_step():
 
 
 def _lane_and_single_runs(dtype, N, K):
-    """Outputs of K (<= 10) steps of one batch of N (lane blocks) and of N single-vehicle filters (one vehicle at a time).
+    """Outputs of K (<= 10) steps of a batch of N (lane blocks) and of N single-vehicle filters (one at a time).
 
     Braking in a turn with per-vehicle speeds, torques, steer and measurements; every third
     vehicle's fr torque holds its wheel, so that the blocks mix held and turning wheels.
