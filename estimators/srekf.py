@@ -143,7 +143,7 @@ LANES_MIN_BATCH = 8
 
 
 def chunks_and_scratch(N: int, p: int) -> tuple[int, int, int]:
-    """``(chunks, float length, int length)`` of the scratch of a batch of ``N`` (see :func:`_step_batch`)."""
+    """``(chunks, float length, int length)`` of the scratch of a batch of ``N`` (see :func:`step_kernel`)."""
     nf, ni = scratch_size(p)
     if N < LANES_MIN_BATCH:
         return 1, nf, ni
@@ -151,22 +151,39 @@ def chunks_and_scratch(N: int, p: int) -> tuple[int, int, int]:
 
 
 @njit(cache=True)
-def _step_batch(X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
-    """Check the inputs (returns :func:`_first_bad`'s code, nothing updated if not 0), then step every vehicle.
-
-    Below :data:`LANES_MIN_BATCH` vehicles one at a time, else in lane blocks, over threads
-    when ``buf`` has a chunk per thread (scratch as :func:`chunks_and_scratch` sizes it).
-    """
+def _step_one_by_one(X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
+    """Check the inputs (returns :func:`_first_bad`'s code, nothing updated if not 0), then step
+    every vehicle one at a time (batches below :data:`LANES_MIN_BATCH`)."""
     bad = _first_bad(Tb, Y, steer)
-    if bad:
-        return bad
-    if X.shape[0] < LANES_MIN_BATCH:
+    if bad == 0:
         _run_range(0, X.shape[0], X, S, Tb, Y, steer, prm, p, out, buf[0], ibuf[0])
-    elif buf.shape[0] == 1:
+    return bad
+
+
+@njit(cache=True)
+def _step_in_lanes(X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
+    """:func:`_step_one_by_one` in lane blocks, on one thread."""
+    bad = _first_bad(Tb, Y, steer)
+    if bad == 0:
         _run_lanes(0, X.shape[0], X, S, Tb, Y, steer, prm, p, out, buf[0], ibuf[0])
-    else:
+    return bad
+
+
+@njit(cache=True)
+def _step_in_lanes_threaded(X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
+    """:func:`_step_one_by_one` in lane blocks, over ``buf.shape[0]`` threads' chunks."""
+    bad = _first_bad(Tb, Y, steer)
+    if bad == 0:
         _run_parallel(X, S, Tb, Y, steer, prm, p, out, buf, ibuf)
-    return 0
+    return bad
+
+
+def step_kernel(N: int, chunks: int):
+    """The compiled step for a batch of ``N`` over ``chunks`` thread chunks (separate entry points,
+    so that a single vehicle never compiles the lane kernels)."""
+    if N < LANES_MIN_BATCH:
+        return _step_one_by_one
+    return _step_in_lanes if chunks == 1 else _step_in_lanes_threaded
 
 
 class SquareRootEKF(BatchEstimator):
@@ -196,6 +213,7 @@ class SquareRootEKF(BatchEstimator):
         if self.dtype not in (np.float32, np.float64):
             raise ValueError(f"dtype must be float32 or float64, got {dtype!r}")
         chunks, nf, ni = chunks_and_scratch(self.num_vehicles, self.n_meas)
+        self._step = step_kernel(self.num_vehicles, chunks)
         self._buf = np.zeros((chunks, nf), self.dtype)
         self._ibuf = np.zeros((chunks, ni), np.int64)
         self.reset()
@@ -246,7 +264,7 @@ class SquareRootEKF(BatchEstimator):
         """
         Tb, Y, d = self._inputs(brake_torque, y, steer, check_finite=False)
         out = np.empty((self.num_vehicles, outputs.width(self.n_meas)))
-        bad = _step_batch(self._X, self._S, Tb, Y, d, self._prm, self.n_meas, out, self._buf, self._ibuf)
+        bad = self._step(self._X, self._S, Tb, Y, d, self._prm, self.n_meas, out, self._buf, self._ibuf)
         if bad:
             raise ValueError(f"{INPUT_NAMES[bad - 1]} contains NaN or infinite values")
         return outputs.as_dicts(out)
