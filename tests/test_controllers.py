@@ -163,6 +163,10 @@ def test_bad_controller_names_and_parameters():
         make_controller("rule_based", a_plus=50.0)
     with pytest.raises(ValueError, match="step_period"):
         make_controller("rule_based", step_period=0)
+    with pytest.raises(ValueError, match="reapply_slip < slip_threshold < lock_slip"):
+        make_controller("rule_based", lock_slip=0.1)
+    with pytest.raises(ValueError, match="step_fraction"):
+        make_controller("rule_based", step_fraction=0.0)
     with pytest.raises(ValueError, match="gain"):
         make_controller("extremum_seeking", gain=-1.0)
     with pytest.raises(ValueError, match="slip_min"):
@@ -199,3 +203,27 @@ def test_slip_controllers_do_not_lock_on_ice_estimator_fed():
     for name in ("pi_slip", "extremum_seeking"):
         rows, _ = run_cell(name, "srekf", "estimated", "straight_ice", range(3))
         assert max(r["lock_time"] for r in rows) <= 0.1, name
+
+
+def test_rule_based_abs_does_not_lock_on_ice_estimator_fed():
+    """On ice a released wheel spins up at only a few m/s² and an over-braked one decelerates
+    slower than -a: the friction-scaled reference ramp and steps, the support points, the lock
+    guard and the re-apply slip keep every wheel unlocked above 3 m/s (SPEC §8) to the stop."""
+    from agents.harness import run_cell
+
+    rows, _ = run_cell("rule_based", "srekf", "estimated", "straight_ice", range(3))
+    assert max(r["lock_time"] for r in rows) <= 0.1
+    assert all(r["stopped"] == 1.0 for r in rows)
+
+
+def test_rule_based_reference_speed_follows_free_rolling_wheels_down():
+    """A reference above the car (all wheels released, rolling at the measured ax) is pulled down
+    to the wheels by support points instead of ramping at the small measured deceleration."""
+    controller = make_controller("rule_based")
+    speed = 20.0
+    for k in range(30):
+        speed -= 0.2 * 0.01
+        v_ref = controller._reference_speed(np.full(4, speed), -0.2)
+        if k == 0:
+            controller.v_ref = 22.0  # 2 m/s too high
+    assert abs(v_ref - speed) < 0.01
