@@ -384,11 +384,14 @@ class RuleBasedABS(Controller):
     1 build (at ``build_rate``, up to the driver's demand) until a_w < -a → 2 hold until λ > λ1
     (back to 1 if a_w recovers above -a first) → 3 release while a_w < -a →
     4 hold (a_w rising; after ``hold_time``, once a_w < +a: more release while λ > λ1, else
-    re-apply; below a measured deceleration of ``reapply_decel`` m/s² only once λ < ``reapply_slip``:
-    on low friction a released wheel spins up at only Rw² μ Fz / Iw, about 5 m/s² on ice, so a_w
-    falls below +a from noise long before the wheel has recovered) → 5 build while a_w > +A → 6 hold while a_w > +a → 7 stepped build
-    (one step on one period in ``step_period``) until a_w < -a → 8 release (no slip condition)
-    while a_w < -a → 4. Lock guard: in a build or hold phase (1, 2, 5, 6, 7) a slip above
+    re-apply; below a measured deceleration of ``reapply_decel`` m/s² only once λ < ``reapply_slip``,
+    and once no support point (below) has been seen for ``support_after`` s, only once the wheel
+    rolls at the car's deceleration (settled, below): on low friction a released wheel spins up at
+    only Rw² μ Fz / Iw, about 5 m/s² on ice, so a_w falls below +a from noise long before the wheel
+    has recovered, and a reference ramp run low makes λ small too early) → 5 build while
+    a_w > +A → 6 hold while a_w > +a → 7 stepped build (one step on one period in
+    ``step_period``) until a_w < -a → 8 release (no slip condition) while a_w < -a → 4.
+    Lock guard: in a build or hold phase (1, 2, 5, 6, 7) a slip above
     ``lock_slip`` goes to 8 at once: on low friction an over-braked wheel decelerates at only
     (Tb - Rw Fx) Rw / Iw, a few m/s² on ice, and would lock without ever crossing -a.
 
@@ -396,9 +399,9 @@ class RuleBasedABS(Controller):
     measured deceleration |ax| plus a margin min(``ref_margin``, ``ref_fraction`` |ax|) (m/s²), so
     that it stays just below the car's speed on any friction (a fixed margin of 0.6 m/s² is as
     much again as the car's deceleration on ice). Support points pull it down where it has risen
-    above the car: a wheel released to zero torque whose acceleration (least-squares slope of
-    its speed over ``support_window`` s) has stayed within ``settle_accel`` m/s² of the measured
-    ax for ``support_window`` s rolls freely at the car's speed; v_ref is then at most its speed.
+    above the car: a wheel released to zero torque and settled (the least-squares slope of its
+    speed over ``support_window`` s within ``settle_accel`` m/s² of the measured ax) for
+    ``support_window`` s rolls freely at the car's speed; v_ref is then at most its speed.
     The step size of phase 7 scales with the friction in use: min(``step_rate`` dt, ``step_fraction``
     Rw Fz |ax| / g) N m, the latter a fraction of the torque the road carries at the present
     deceleration (Fz the wheel's load with the measured load transfer); a fixed step (300 N m)
@@ -408,7 +411,7 @@ class RuleBasedABS(Controller):
     a_minus, a_plus, a_big: the thresholds -a, +a, +A in m/s²; slip_threshold λ1, reapply_slip,
     lock_slip [-] (reapply_slip < λ1 < lock_slip); release_rate, build_rate, step_rate: torque
     rates in N m/s (release scaled up by a_w / -a when the wheel decelerates harder than -a);
-    hold_time in s; step_period in periods; ref_fraction, step_fraction [-];
+    hold_time, support_after in s; step_period in periods; ref_fraction, step_fraction [-];
     k_heading, k_rate: gains of the :class:`YawControl` applied to the phase machine's torque.
     """
 
@@ -417,14 +420,15 @@ class RuleBasedABS(Controller):
     def __init__(self, a_minus: float = 20.0, a_plus: float = 3.0, a_big: float = 40.0, slip_threshold: float = 0.12,
                  release_rate: float = 8000.0, build_rate: float = 20000.0, step_rate: float = 30000.0,
                  hold_time: float = 0.03, step_period: int = 3, ref_margin: float = 0.6, ref_fraction: float = 0.2,
-                 accel_filter: float = 0.01, step_fraction: float = 0.4, reapply_slip: float = 0.05,
-                 lock_slip: float = 0.15, reapply_decel: float = 3.0, support_window: float = 0.1, settle_accel: float = 1.0,
+                 accel_filter: float = 0.01, step_fraction: float = 0.6, reapply_slip: float = 0.05,
+                 lock_slip: float = 0.15, reapply_decel: float = 3.0, support_after: float = 1.0,
+                 support_window: float = 0.1, settle_accel: float = 1.0,
                  k_heading: float = 50000.0, k_rate: float = 20000.0, cutoff_speed: float = 3.0,
                  dt: float = 0.01) -> None:
         values = dict(a_minus=a_minus, a_plus=a_plus, a_big=a_big, release_rate=release_rate, build_rate=build_rate,
                       step_rate=step_rate, hold_time=hold_time, ref_margin=ref_margin, ref_fraction=ref_fraction,
                       accel_filter=accel_filter, step_fraction=step_fraction, support_window=support_window,
-                      settle_accel=settle_accel, reapply_decel=reapply_decel, dt=dt)
+                      settle_accel=settle_accel, reapply_decel=reapply_decel, support_after=support_after, dt=dt)
         for key, value in values.items():
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{key} must be a finite number > 0, got {value}")
@@ -439,9 +443,11 @@ class RuleBasedABS(Controller):
             raise ValueError(f"step_period must be an integer >= 1, got {step_period!r}")
         self.a_minus, self.a_plus, self.a_big = -float(a_minus), float(a_plus), float(a_big)
         self.slip_threshold, self.hold_time, self.step_period = float(slip_threshold), float(hold_time), step_period
-        self.reapply_slip, self.lock_slip, self.reapply_decel = float(reapply_slip), float(lock_slip), float(reapply_decel)
+        self.reapply_slip, self.lock_slip = float(reapply_slip), float(lock_slip)
+        self.reapply_decel, self.support_after = float(reapply_decel), float(support_after)
         self.release_rate, self.build_rate, self.step_rate = float(release_rate), float(build_rate), float(step_rate)
-        self.ref_margin, self.ref_fraction, self.step_fraction = float(ref_margin), float(ref_fraction), float(step_fraction)
+        self.ref_margin, self.ref_fraction = float(ref_margin), float(ref_fraction)
+        self.step_fraction = float(step_fraction)
         self.cutoff_speed, self.dt, self.settle_accel = float(cutoff_speed), float(dt), float(settle_accel)
         self.alpha = dt / (dt + accel_filter)
         n = max(int(round(support_window / dt)), 2)
@@ -460,6 +466,8 @@ class RuleBasedABS(Controller):
         self.v_ref = None
         self.history = np.empty((0, 4))  # the last wheel speeds, m/s
         self.free_count = np.zeros(4, dtype=int)  # periods each wheel has rolled freely
+        self.settled = np.zeros(4, dtype=bool)  # wheel acceleration within settle_accel of ax
+        self.unsupported = 0.0  # s since the last support point
 
     def _reference_speed(self, wheel_speed: np.ndarray, ax: float) -> float:
         fastest = float(np.max(wheel_speed))
@@ -471,9 +479,12 @@ class RuleBasedABS(Controller):
         self.history = np.vstack([self.history[-(n - 1):], wheel_speed])
         if len(self.history) == n:
             slope = self.slope_weights @ self.history
-            free = (self.torque <= 0.0) & (np.abs(slope - ax) < self.settle_accel)
+            self.settled = np.abs(slope - ax) < self.settle_accel
+            free = (self.torque <= 0.0) & self.settled
             self.free_count = np.where(free, self.free_count + 1, 0)
+            self.unsupported += self.dt
             if (self.free_count >= n).any():  # support point
+                self.unsupported = 0.0
                 self.v_ref = min(self.v_ref, float(np.max(wheel_speed[self.free_count >= n])))
         return self.v_ref
 
@@ -488,7 +499,9 @@ class RuleBasedABS(Controller):
             return demand
         self.accel += self.alpha * (np.asarray(obs["wheel_accel"], dtype=float) - self.accel)
         slip = 1.0 - speed / v_ref
-        self.recovered = self.reapply_slip if -ax < self.reapply_decel else self.slip_threshold
+        low = -ax < self.reapply_decel
+        self.recovered = self.reapply_slip if low else self.slip_threshold
+        self.wait_settle = low and self.unsupported > self.support_after
         self.step = np.minimum(self.step_rate * self.dt,
                                self.step_fraction * _P.wheel_radius * _wheel_loads(ax) * max(-ax, 0.0) / GRAVITY)
         for i in range(4):
@@ -513,7 +526,8 @@ class RuleBasedABS(Controller):
             if a > self.a_big:
                 new = 5
             elif a < self.a_plus and self.timer[i] > self.hold_time:
-                new = 3 if slip > self.slip_threshold else (7 if slip < self.recovered else 4)
+                recovered = slip < self.recovered and (self.settled[i] or not self.wait_settle)
+                new = 3 if slip > self.slip_threshold else (7 if recovered else 4)
         elif phase == 5 and a < self.a_big:
             new = 6
         elif phase == 6 and a < self.a_plus:
