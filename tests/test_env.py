@@ -218,3 +218,20 @@ def test_a_car_sliding_sideways_has_not_stopped():
     car.set_state(state)
     *_, terminated, truncated, _ = env.step(np.zeros(4, dtype=np.float32))
     assert not terminated and not truncated
+
+
+def test_curved_random_starts_settle_on_their_circle_and_an_impossible_circle_raises():
+    """Random seed 12 starts on a circle on ice: the trim must hold it without spinning a wheel."""
+    from abs_env.vehicle import VehicleParams
+    from abs_env.vehicle.trim import steady_turn
+
+    env = gym.make(ID, scenario="random", obs_mode="true")
+    _, info = env.reset(seed=12)
+    s = env.unwrapped.core.scenarios[0]
+    assert s.turn_radius is not None and s.friction_map.base == "ice"
+    t = info["true"]
+    assert abs(t["vx"] - s.speed) <= 0.02 * s.speed
+    assert abs(t["r"] - s.speed / s.turn_radius) <= 0.005
+    assert np.abs(t["slip"]).max() < 0.05
+    with pytest.raises(ValueError, match="steady circle"):
+        steady_turn(VehicleParams.paper_sedan(), "sti", 20.0, 50.0, "ice")  # 8 m/s² on ice
