@@ -117,13 +117,13 @@ class SpeedProbe:
     After ``probe_after`` s of ABS control (some wheel's command held more than ``free_torque``
     N m below the driver's demand) on low friction (measured deceleration below ``probe_decel``
     m/s²: long stops, where dead reckoning drifts; a high-friction stop is over in a few seconds
-    and a released wheel there upsets the yaw balance) without an anchor, one rear wheel (alternating) is released
-    until it has spun up to the car's speed or ``probe_max`` s have passed. Spin-up is over when
-    the wheel's estimated slip is below ``anchor_slip`` and its acceleration over the last
-    ``window`` s (least-squares slope of its speed) exceeds the measured ax by less than
-    ``settle_accel`` m/s²: the slip alone is not enough, a low speed estimate makes it small
-    while the wheel still slips. Spin-up takes about λ v Iw / (Rw² μ Fz): 0.5 s from λ = 0.12 at 50 km/h on ice,
-    a few hundredths on asphalt. probe_after = inf switches it off. Times in s.
+    and a released wheel there upsets the yaw balance) without an anchor, one rear wheel
+    (alternating) is released until it has spun up to the car's speed or ``probe_max`` s have
+    passed. Spin-up is over when the wheel's estimated slip is below ``anchor_slip`` and its
+    acceleration over the last ``window`` s (least-squares slope of its speed) exceeds the
+    measured ax by less than ``settle_accel`` m/s²: the slip alone is not enough, a low speed
+    estimate makes it small while the wheel still slips. Spin-up takes about λ v Iw / (Rw² μ Fz): 0.5 s from λ = 0.12 at
+    50 km/h on ice, a few hundredths on asphalt. probe_after = inf switches it off. Times in s.
     """
 
     def __init__(self, probe_after: float = 1.0, probe_max: float = 1.5, anchor_slip: float = 0.03,

@@ -47,14 +47,16 @@ measured depends on vx or vy (observability rank 11 of 13, null space e_vx, e_vy
   linear one), not white noise, and any finite weight drags the speed towards the wheel
   speeds. A braked wheel (``Tb > 0``) whose estimated slip exceeds ``link_sat_ratio`` times
   the slip its estimated force implies under the linear tire, ``|F̂x| / Cs``, by more than
-  three wheel-speed noise stds in slip (``3 Rw sigma_omega / V̄c``) is taken as saturated (its secant slip stiffness has fallen below ``1 / link_sat_ratio`` of
-  the linear one, far beyond the friction peak): the excess ``e_sat`` adds
+  three wheel-speed noise stds in slip (``3 Rw sigma_omega / V̄c``) is taken as saturated (its
+  secant slip stiffness has fallen below ``1 / link_sat_ratio`` of the linear one, far beyond
+  the friction peak): the excess ``e_sat`` adds
   ``V̄c * link_sat_gain * e_sat`` to the std, which for the default gain switches the link
   off. No linear-range allowance is added: on ice (μ ≈ 0.05) the tire saturates at
   λ ≈ 0.01, and a controller that holds the slip at a few per cent there must not find the link
   on (it would drag the estimate down with the wheels, and the controller with it). ``F̂x``
-  comes from the wheel dynamics, so the check compares the two independent sources of the link. An unbraked wheel carries no force at any friction and keeps
-  the link (it is what re-anchors a wrong speed).
+  comes from the wheel dynamics, so the check compares the two independent sources of the
+  link. An unbraked wheel carries no force at any friction and keeps the link (it is what
+  re-anchors a wrong speed).
 
 Speed constraint (``observable`` variant). The model has brake inputs only, which cannot drive
 the car backwards: after each update the estimate is projected onto ``vx >= 0``
