@@ -68,8 +68,9 @@ class EstimatorStage:
         covariance keep their last reported std (the prior) and NIS 0.
         """
         out = self.estimator.step(brake_torque, y, steer)
-        if not self.has_covariance:
-            out["std"], out["nis"] = self.current["std"], self.current["nis"]
+        if not self.has_covariance:  # copies: the infos of consecutive steps share no array
+            out["std"] = {k: v.copy() for k, v in self.current["std"].items()}
+            out["nis"] = self.current["nis"].copy()
         out.pop("innovation", None)
         self.current = out
         return out

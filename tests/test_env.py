@@ -140,6 +140,19 @@ def test_infos_handed_out_are_not_changed_by_later_steps_or_resets():
             assert np.array_equal(np.asarray(info[part][k]), v), (part, k)
 
 
+def test_consecutive_infos_share_no_array_for_any_estimator():
+    """Gymnasium's passive checker warns when the data of consecutive calls share memory."""
+    from abs_env.estimation import ESTIMATORS
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for estimator in ESTIMATORS:
+            env = gym.make(ID, scenario="paper", estimator=estimator)
+            env.reset(seed=0)
+            for _ in range(2):
+                env.step(np.zeros(4, dtype=np.float32))
+
+
 def test_locked_wheel_stop_metrics():
     """No ABS, full demand: all wheels lock; the stop is within 3 % of v²/(2 mu_slide g)."""
     env = gym.make(ID, scenario="straight_dry", obs_mode="true")
