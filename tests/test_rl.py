@@ -40,7 +40,8 @@ def test_hyperparams_parse_and_build_a_model(algo):
     assert hp["env_kwargs"]["scenario"] == "random" and hp["n_timesteps"] > 0 and hp["normalize"] is True
     kwargs = algorithm_kwargs(hp)
     assert kwargs["policy_kwargs"]["net_arch"] == [64, 64]
-    env = make_vec_env(num_envs=hp.get("n_envs", 1), **hp["env_kwargs"])  # the shipped batch (PPO's mini-batches divide it)
+    # the shipped number of environments: PPO's mini-batches divide its rollout
+    env = make_vec_env(num_envs=hp.get("n_envs", 1), **hp["env_kwargs"])
     model = _algo_class(algo)(env=env, device="cpu", **kwargs)
     assert model.gamma == hp["gamma"]
 
