@@ -162,28 +162,19 @@ def _step_one_by_one(X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
 
 @njit(cache=True)
 def _step_in_lanes(X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
-    """:func:`_step_one_by_one` in lane blocks, on one thread."""
+    """:func:`_step_one_by_one` in lane blocks, over ``buf.shape[0]`` threads' chunks (1: on this thread)."""
     bad = _first_bad(Tb, Y, steer)
-    if bad == 0:
+    if bad == 0 and buf.shape[0] == 1:
         _run_lanes(0, X.shape[0], X, S, Tb, Y, steer, prm, p, out, buf[0], ibuf[0])
-    return bad
-
-
-@njit(cache=True)
-def _step_in_lanes_threaded(X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
-    """:func:`_step_one_by_one` in lane blocks, over ``buf.shape[0]`` threads' chunks."""
-    bad = _first_bad(Tb, Y, steer)
-    if bad == 0:
+    elif bad == 0:
         _run_parallel(X, S, Tb, Y, steer, prm, p, out, buf, ibuf)
     return bad
 
 
-def step_kernel(N: int, chunks: int):
-    """The compiled step for a batch of ``N`` over ``chunks`` thread chunks (separate entry points,
-    so that a single vehicle never compiles the lane kernels)."""
-    if N < LANES_MIN_BATCH:
-        return _step_one_by_one
-    return _step_in_lanes if chunks == 1 else _step_in_lanes_threaded
+def step_kernel(N: int):
+    """The compiled step for a batch of ``N`` (separate entry points, so that a small batch never
+    compiles the lane kernels)."""
+    return _step_one_by_one if N < LANES_MIN_BATCH else _step_in_lanes
 
 
 class SquareRootEKF(BatchEstimator):
@@ -213,7 +204,7 @@ class SquareRootEKF(BatchEstimator):
         if self.dtype not in (np.float32, np.float64):
             raise ValueError(f"dtype must be float32 or float64, got {dtype!r}")
         chunks, nf, ni = chunks_and_scratch(self.num_vehicles, self.n_meas)
-        self._step = step_kernel(self.num_vehicles, chunks)
+        self._step = step_kernel(self.num_vehicles)
         self._buf = np.zeros((chunks, nf), self.dtype)
         self._ibuf = np.zeros((chunks, ni), np.int64)
         self.reset()
