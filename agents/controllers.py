@@ -12,6 +12,7 @@ R / (Iw v) per second: gains are scheduled with speed as Iw v / R.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,12 +25,20 @@ _P = VehicleParams.paper_sedan()
 BRAKE_MAX = _P.brake_max  # N m per wheel, the torque action's full scale
 
 
+_TRANSFER_SIGN = np.array([-1.0, -1.0, 1.0, 1.0])  # longitudinal load transfer: front off, rear on
+
+
 def _wheel_loads(ax: float) -> np.ndarray:
     """Vertical wheel loads (4,) N: static plus the longitudinal transfer m ax h / 2L from the
     measured ax (> 0 onto the rear while braking), at least 10 % of the static load."""
     transfer = _P.mass * ax * _P.cg_height / (2.0 * _P.wheelbase)
-    load = _P.static_wheel_loads + transfer * np.array([-1.0, -1.0, 1.0, 1.0])
-    return np.maximum(load, 0.1 * _P.static_wheel_loads)
+    return np.maximum(_P.static_wheel_loads + transfer * _TRANSFER_SIGN, 0.1 * _P.static_wheel_loads)
+
+
+def _slope_weights(n: int, dt: float) -> np.ndarray:
+    """Weights (n,) whose dot product with n samples dt s apart is their least-squares slope (n >= 2)."""
+    t = np.arange(n) * dt
+    return (t - t.mean()) / ((t - t.mean()) ** 2).sum()
 
 
 class Controller:
@@ -140,25 +149,24 @@ class SpeedProbe:
         self.settle_accel, self.free_torque = float(settle_accel), float(free_torque)
         self.anchor_tol, self.slip_stiffness = float(anchor_tol), float(slip_stiffness)
         self.probe_decel = float(probe_decel)
-        self.lag = max(int(round(window / dt)), 1)  # periods of the spin-up window
+        self.lag = max(int(round(window / dt)), 1)  # periods of the anchor window
+        self.slope_weights = _slope_weights(max(self.lag, 2), dt)  # the spin-up window
         self.reset()
 
     def reset(self) -> None:
         self.unanchored = 0.0
         self.wheel = -1  # the wheel being released, -1 none
         self.elapsed = 0.0
-        self.history: list[tuple[float, float]] = []  # (wheel speed m/s, ax m/s²) of the released wheel
+        self.history: deque = deque(maxlen=len(self.slope_weights))  # (wheel speed m/s, ax m/s²), released wheel
         self.next_wheel = 2
         self.anchor_count = np.zeros(4, dtype=int)  # periods each wheel has looked like an anchor
 
     def _spun_up(self) -> bool:
         """Whether the released wheel's speed has stopped rising faster than the car's."""
-        if len(self.history) < self.lag:
+        if len(self.history) < self.history.maxlen:
             return False
-        speed, ax = np.array(self.history[-self.lag:]).T
-        t = np.arange(self.lag) * self.dt
-        slope = np.polyfit(t, speed, 1)[0]  # m/s², the wheel's acceleration
-        return slope - ax.mean() < self.settle_accel
+        speed, ax = np.array(self.history).T
+        return self.slope_weights @ speed - ax.mean() < self.settle_accel  # the wheel's acceleration, m/s²
 
     def apply(self, obs: dict[str, np.ndarray], torque: np.ndarray) -> np.ndarray:
         """The torque (4,) N m with the probed wheel released; ``torque`` is the loop's command."""
@@ -177,7 +185,7 @@ class SpeedProbe:
                 self.wheel, self.unanchored = -1, 0.0
         elif self.unanchored > self.probe_after:
             self.wheel, self.elapsed, self.next_wheel = self.next_wheel, 0.0, 5 - self.next_wheel
-            self.history = []
+            self.history.clear()
         out = np.array(torque, dtype=float)
         if self.wheel >= 0:
             out[self.wheel] = 0.0
@@ -450,9 +458,7 @@ class RuleBasedABS(Controller):
         self.step_fraction = float(step_fraction)
         self.cutoff_speed, self.dt, self.settle_accel = float(cutoff_speed), float(dt), float(settle_accel)
         self.alpha = dt / (dt + accel_filter)
-        n = max(int(round(support_window / dt)), 2)
-        t = np.arange(n) * dt
-        self.slope_weights = (t - t.mean()) / ((t - t.mean()) ** 2).sum()  # least-squares slope of n samples
+        self.slope_weights = _slope_weights(max(int(round(support_window / dt)), 2), dt)
         self.yaw = YawControl(k_heading, k_rate, dt=dt)
         self.reset()
 
