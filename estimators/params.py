@@ -66,13 +66,16 @@ class EstimatorParams:
     Measurement noise std: ``sigma_ax``, ``sigma_ay`` [m/s^2], ``sigma_r`` [rad/s],
     ``sigma_omega`` [rad/s]. The defaults of ``sigma_ay``, ``sigma_r`` and ``sigma_omega`` are
     about twice the sensor noise of SPEC §4, to cover sensor bias and the error of the 7-DOF
-    model against the real car. ``sigma_ax`` is the sensor's own 0.05: under full braking no
-    wheel anchors the speed, which is then dead-reckoned from the estimated forces over the
-    mass, so the force sum must reproduce the measured deceleration. The wheel dynamics give
-    the forces without the mass: with a payload (up to 300 kg, 23 % of ``m``, in the ``random``
-    scenario) they are too large for the nominal mass, and a looser ``ax`` let the speed
-    estimate fall 0.8 m/s per second faster than the car (a 274 kg payload on high friction),
-    enough for an estimator-fed slip controller to lock the wheels at the end of the stop.
+    model against the real car. ``sigma_ax`` is closer to the sensor's 0.05: under full braking
+    no wheel anchors the speed, which is then dead-reckoned from the estimated forces over the
+    mass, so the force sum must reproduce the measured deceleration. The wheel dynamics give the
+    forces without the mass: with a payload (up to 300 kg, 23 % of ``m``, in the ``random``
+    scenario) they are too large for the nominal mass. At 0.1 the speed estimate fell 0.8 m/s
+    per second faster than the car (a 274 kg payload on high friction), enough for an
+    estimator-fed slip controller to lock the wheels at the end of the stop; at 0.05 the
+    rule-based ABS, which times its phases on the estimated wheel speeds, lost 3.7 % of
+    efficiency on snow against its truth-fed run. 0.06 keeps both within their limits
+    (``abs-env compare --preset full``).
 
     Model-error process noise, white in continuous time (per-step std = value * sqrt(dt)):
     ``accel_noise`` on vx, vy [m/s^2/sqrt(Hz)], ``yaw_accel_noise`` on r
@@ -110,7 +113,7 @@ class EstimatorParams:
     tau_force: float = 0.5
     mu_max: float = 1.2
     force_std_fraction: float = 1.0
-    sigma_ax: float = 0.05
+    sigma_ax: float = 0.06
     sigma_ay: float = 0.1
     sigma_r: float = 0.01
     sigma_omega: float = 0.1
