@@ -1,10 +1,13 @@
 """Classical controllers through the environment: interface, floors and orderings on straight stops."""
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import abs_env
+from abs_env.scenarios import REGISTRY
 from agents.controllers import CLASSICAL, NoABS, make_controller
 
 
@@ -230,16 +233,12 @@ def test_rule_based_reference_speed_follows_free_rolling_wheels_down():
 
 
 @pytest.mark.parametrize("scenario", ["straight_dry", "straight_wet"])
-def test_slip_controllers_do_not_lock_with_a_payload_estimator_fed(scenario):
+def test_pi_slip_does_not_lock_with_a_payload_estimator_fed(scenario):
     """The estimator knows only the nominal mass: with the ``random`` scenario's largest payload
     (300 kg) the wheel dynamics give forces too large for it, so unless the ``ax`` measurement
     keeps the force sum at the measured deceleration the dead-reckoned speed falls faster than the
     car and the slip loop, fed a low estimate, over-brakes (0.19 s of lock on wet asphalt with the
     earlier, looser ``sigma_ax`` of 0.1 m/s²)."""
-    import dataclasses
-
-    from abs_env.scenarios import REGISTRY
-
     loaded = dataclasses.replace(REGISTRY[scenario], payload=300.0)
     m = _episode(make_controller("pi_slip"), loaded)
     assert m["stopped"] == 1.0
