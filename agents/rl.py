@@ -46,6 +46,21 @@ def _algo_of(model_path: Path) -> str:
     raise ValueError(f"model_path: {model_path} is neither a PPO nor a SAC model; valid algos: {', '.join(ALGOS)}")
 
 
+def vecnormalize_beside(model_path: str | Path) -> Path:
+    """The VecNormalize statistics saved with a model file of a run folder: ``best_model.zip`` pairs
+    with ``best_vecnormalize.pkl``, a checkpoint ``rl_model_<N>_steps.zip`` with
+    ``rl_model_vecnormalize_<N>_steps.pkl``, any other ``<name>.zip`` with ``vecnormalize.pkl``."""
+    import re
+
+    model_path = Path(model_path)
+    if model_path.name == "best_model.zip":
+        return model_path.with_name("best_vecnormalize.pkl")
+    m = re.fullmatch(r"(.*)_(\d+)_steps\.zip", model_path.name)
+    if m:
+        return model_path.with_name(f"{m.group(1)}_vecnormalize_{m.group(2)}_steps.pkl")
+    return model_path.with_name("vecnormalize.pkl")
+
+
 class RLAgent:
     """A trained SB3 policy acting on the environment's observation.
 
@@ -64,7 +79,7 @@ class RLAgent:
 
     @classmethod
     def load(cls, model_path: str | Path, vecnormalize_path: str | Path | None = None, algo: str | None = None) -> "RLAgent":
-        """Load ``model.zip`` and its ``vecnormalize.pkl`` (default: the file of that name beside the model).
+        """Load ``model.zip`` and its ``vecnormalize.pkl`` (default: :func:`vecnormalize_beside`).
 
         algo: ppo or sac; None reads it from the saved policy class.
         """
@@ -72,7 +87,7 @@ class RLAgent:
         if not model_path.is_file():
             raise ValueError(f"model_path: no such file {model_path}")
         model = _algo_class(algo or _algo_of(model_path)).load(model_path, device="cpu")
-        vn_path = Path(vecnormalize_path) if vecnormalize_path else model_path.with_name("vecnormalize.pkl")
+        vn_path = Path(vecnormalize_path) if vecnormalize_path else vecnormalize_beside(model_path)
         if vecnormalize_path is not None and not vn_path.is_file():
             raise ValueError(f"vecnormalize_path: no such file {vn_path}")
         if not vn_path.is_file():

@@ -17,7 +17,8 @@ def train(argv: list[str]) -> None:
 
     p = argparse.ArgumentParser(prog="abs-env train", description="Train a braking policy on the native vector env.")
     p.add_argument("--algo", choices=ALGOS, default="ppo")
-    p.add_argument("--scenario", help="training scenario (default: the YAML's env_kwargs, 'random')")
+    p.add_argument("--scenario", help="training scenario, or a mix 'name:weight,name:weight' "
+                                      "(default: the YAML's env_kwargs, 'random')")
     p.add_argument("--timesteps", type=int, help="total environment steps (default: the YAML's n_timesteps)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--num-envs", type=int, help="parallel environments (default: the YAML's n_envs)")
@@ -31,13 +32,15 @@ def train(argv: list[str]) -> None:
     p.add_argument("--threads", type=int, default=1, help="torch and numba threads")
     p.add_argument("--imitate", help="first fit the policy to this classical controller's actions (PPO only)")
     p.add_argument("--imitate-steps", type=int, default=200_000, help="environment steps of imitation data")
+    p.add_argument("--init", type=Path, help="start from this model (.zip; the VecNormalize statistics saved "
+                                             "beside it, e.g. best_vecnormalize.pkl for best_model.zip)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
     try:
         out = run(args.algo, args.scenario, args.timesteps, args.seed, args.num_envs, args.out, args.resume,
                   args.hyperparams, args.eval_freq, args.eval_seeds, _names(args.eval_scenarios), args.checkpoint_freq,
                   not args.no_progress, "abs-env train " + shlex.join(argv), args.threads, args.imitate,
-                  args.imitate_steps)
+                  args.imitate_steps, args.init)
     except ValueError as err:
         p.error(str(err))
     print(f"Model written to {out}/model.zip (vecnormalize.pkl, best_model.zip, checkpoints/, tb/, evaluations.csv)")
@@ -58,7 +61,8 @@ def evaluate(argv: list[str]) -> None:
     classical = [c for c in CONTROLLERS if c != RLAgent.name]
     p = argparse.ArgumentParser(prog="abs-env evaluate",
                                 description="A trained policy beside the classical controllers, per scenario.")
-    p.add_argument("--model", type=Path, help="model.zip (vecnormalize.pkl beside it; default: the shipped policy)")
+    p.add_argument("--model", type=Path, help="model.zip (vecnormalize.pkl beside it, best_vecnormalize.pkl for "
+                                              "best_model.zip; default: the shipped policy)")
     p.add_argument("--controllers", default=",".join(classical), help="classical controllers beside it ('' for none)")
     p.add_argument("--scenarios", default=",".join(full["scenarios"]), help="comma-separated scenario names")
     p.add_argument("--seeds", type=int, default=full["seeds"], help="seeds per scenario")

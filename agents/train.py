@@ -10,6 +10,11 @@ folder holds:
 - ``tb/``: TensorBoard logs (training statistics and the evaluation metrics);
 - ``evaluations.csv``: per evaluation and scenario the mean efficiency and worst lock time;
 - ``config.yml``: the hyperparameters, environment keyword arguments and the command.
+
+The training scenario is a name or a mix of names with weights (``ScenarioMix``): in the YAML
+``scenario: {random: 0.7, split_mu: 0.3}``, on the command line ``--scenario random:0.7,split_mu:0.3``.
+``init`` starts from a trained model (its weights and the VecNormalize statistics saved beside
+it) instead of a fresh policy: a fine-tune, under this run's hyperparameters and reward.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ import csv
 import re
 import sys
 from pathlib import Path
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
@@ -25,7 +31,8 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
 import abs_env
-from agents.rl import ALGOS, RLAgent, _algo_class
+from abs_env.scenarios import REGISTRY, RandomScenario, get_scenario
+from agents.rl import ALGOS, RLAgent, _algo_class, vecnormalize_beside
 from agents.rollout import evaluate, score, threads_limited
 
 HYPERPARAMS_DIR = Path(__file__).with_name("hyperparams")
@@ -33,6 +40,57 @@ ZOO_KEYS = ("n_envs", "n_timesteps", "normalize", "env_kwargs")  # handled here,
 SCHEDULED = ("learning_rate", "clip_range")
 EVAL_SCENARIOS = ("straight_dry", "straight_wet", "straight_snow", "straight_ice", "braking_in_turn", "split_mu",
                   "mu_jump_high_low", "mu_jump_low_high")
+
+
+@dataclass(frozen=True)
+class ScenarioMix(RandomScenario):
+    """Each episode draws one of several named scenarios (``names``) with probabilities ``weights``,
+    then that scenario's own draw (``random`` randomises further; fixed ones differ in sensor noise)."""
+
+    name: str = "mix"
+    description: str = "a weighted mix of named scenarios"
+    names: tuple[str, ...] = ("random",)
+    weights: tuple[float, ...] = (1.0,)
+
+    def __post_init__(self) -> None:
+        if not self.names or len(self.names) != len(self.weights):
+            raise ValueError("ScenarioMix: one weight per scenario name, at least one")
+        for n in self.names:
+            if n not in REGISTRY or n in ("paper", "mix"):
+                raise ValueError(f"scenario mix: unknown scenario {n!r}; valid: "
+                                 f"{', '.join(k for k in REGISTRY if k != 'paper')}")
+        w = np.asarray(self.weights, dtype=float)
+        if not (np.isfinite(w).all() and (w >= 0).all() and w.sum() > 0):
+            raise ValueError(f"scenario mix: weights must be >= 0 with a positive sum, got {self.weights}")
+
+    def sample(self, rng: np.random.Generator):
+        w = np.asarray(self.weights, dtype=float)
+        return get_scenario(self.names[int(rng.choice(len(w), p=w / w.sum()))]).sample(rng)
+
+
+def training_scenario(value):
+    """A scenario name as it is; a mix, ``{name: weight}`` or ``"name:weight,name:weight"``, as a ScenarioMix."""
+    if isinstance(value, str) and ":" not in value:
+        return value
+    if isinstance(value, str):
+        pairs = {}
+        for part in value.split(","):
+            name, _, weight = part.partition(":")
+            try:
+                pairs[name.strip()] = float(weight)
+            except ValueError:
+                raise ValueError(f"scenario mix {value!r}: expected name:weight,name:weight") from None
+        value = pairs
+    if isinstance(value, dict):
+        return ScenarioMix(names=tuple(value), weights=tuple(float(w) for w in value.values()))
+    return value
+
+
+def _env_kwargs(env_kwargs: dict) -> dict:
+    """The environment keyword arguments with a scenario mix built."""
+    if "scenario" not in env_kwargs:
+        return dict(env_kwargs)
+    return {**env_kwargs, "scenario": training_scenario(env_kwargs["scenario"])}
 
 
 def hyperparams_path(algo: str) -> Path:
@@ -162,7 +220,7 @@ def train(algo: str = "ppo", scenario: str | None = None, timesteps: int | None 
           hyperparams: str | Path | None = None, eval_freq: int = 500_000, eval_seeds: int = 2,
           eval_scenarios: Sequence[str] = EVAL_SCENARIOS, checkpoint_freq: int = 1_000_000,
           progress: bool = True, command: str | None = None, threads: int = 1, imitate: str | None = None,
-          imitate_steps: int = 200_000) -> Path:
+          imitate_steps: int = 200_000, init: str | Path | None = None) -> Path:
     """Train a policy; returns the run folder (default ``runs/train-<algo>-<scenario>-seed<seed>``).
 
     scenario, timesteps, num_envs: override the YAML's ``env_kwargs.scenario``, ``n_timesteps``
@@ -170,7 +228,9 @@ def train(algo: str = "ppo", scenario: str | None = None, timesteps: int | None 
     same total; eval_freq, checkpoint_freq: in environment steps (0 disables); threads: torch
     and numba threads (1 suits small batches on a shared machine); imitate: a classical
     controller whose actions the new policy is first fitted to (``agents.imitation``, PPO only)
-    over imitate_steps environment steps.
+    over imitate_steps environment steps; init: a model file (``model.zip``, ``best_model.zip``
+    or a checkpoint) to start from, with its VecNormalize statistics (``agents.rl.vecnormalize_beside``),
+    which go on updating; the algorithm's hyperparameters are this run's.
     """
     cls = _algo_class(algo)
     hp = load_hyperparams(algo, hyperparams)
@@ -184,23 +244,34 @@ def train(algo: str = "ppo", scenario: str | None = None, timesteps: int | None 
             raise ValueError(f"{name} must be >= 1, got {value}")
     if eval_freq < 0 or checkpoint_freq < 0:
         raise ValueError("eval_freq and checkpoint_freq must be >= 0 (0 disables)")
+    _env_kwargs(env_kwargs)  # a bad scenario mix fails here, before anything is built
+    if init is not None:
+        init = Path(init)
+        if not init.is_file():
+            raise ValueError(f"init: no such file {init}")
+        if imitate:
+            raise ValueError("init and imitate exclude each other")
+        if resume:
+            raise ValueError("init and resume exclude each other (resume goes on from the run's own checkpoint)")
     with threads_limited(threads):
         return _run(cls, hp, algo, env_kwargs, total, n_envs, seed, Path(out) if out else None, resume, eval_freq,
                     range(1000, 1000 + eval_seeds), tuple(eval_scenarios), checkpoint_freq, progress, command,
-                    imitate, imitate_steps)
+                    imitate, imitate_steps, init)
 
 
 def _run(cls, hp, algo, env_kwargs, total, n_envs, seed, out, resume, eval_freq, eval_seeds, eval_scenarios,
-         checkpoint_freq, progress, command, imitate, imitate_steps) -> Path:
+         checkpoint_freq, progress, command, imitate, imitate_steps, init=None) -> Path:
     """The body of :func:`train`, with validated arguments."""
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
     from abs_env.sb3 import make_vec_env
 
-    out = out if out else Path("runs") / f"train-{algo}-{env_kwargs.get('scenario', 'straight_dry')}-seed{seed}"
+    label = env_kwargs.get("scenario", "straight_dry")
+    label = label if isinstance(label, str) and ":" not in label else "mix"
+    out = out if out else Path("runs") / f"train-{algo}-{label}-seed{seed}"
     out.mkdir(parents=True, exist_ok=True)
-    venv = make_vec_env(num_envs=n_envs, seed=seed, **env_kwargs)
+    venv = make_vec_env(num_envs=n_envs, seed=seed, **_env_kwargs(env_kwargs))
     norm = _normalize_kwargs(hp)
     last = _last_checkpoint(out / "checkpoints") if resume else None
     if resume and last is None:
@@ -213,24 +284,34 @@ def _run(cls, hp, algo, env_kwargs, total, n_envs, seed, out, resume, eval_freq,
         print(f"resuming from {model_path} ({done} steps)", flush=True)
     else:
         if norm is not None:
-            venv = VecNormalize(venv, **norm)
+            vn_path = vecnormalize_beside(init) if init is not None else None
+            if vn_path is not None and vn_path.is_file():
+                venv = VecNormalize.load(str(vn_path), venv)
+                venv.training = True
+                print(f"observation statistics from {vn_path}", flush=True)
+            else:
+                venv = VecNormalize(venv, **norm)
         model = cls(env=venv, seed=seed, device="cpu", verbose=0, tensorboard_log=str(out / "tb"), **algorithm_kwargs(hp))
         done = 0
+        if init is not None:
+            model.set_parameters(str(init), exact_match=True, device="cpu")
+            print(f"initialised from {init}", flush=True)
         if imitate:
             from agents.imitation import clone, collect
 
-            obs, actions = collect(imitate, imitate_steps, n_envs, seed, **env_kwargs)
+            obs, actions = collect(imitate, imitate_steps, n_envs, seed, **_env_kwargs(env_kwargs))
             print(f"imitation of {imitate}: {len(obs)} samples, mse {clone(model, obs, actions, seed=seed):.4g}", flush=True)
     (out / "config.yml").write_text(yaml.safe_dump({
         "algo": algo, "hyperparams": hp, "env_kwargs": env_kwargs, "timesteps": total, "num_envs": n_envs,
         "seed": seed, "imitate": imitate, "imitate_steps": imitate_steps if imitate else None,
+        "init": str(init) if init is not None else None,
         "command": command or " ".join(sys.argv)}, sort_keys=False))
     callbacks = []
     if checkpoint_freq:
         callbacks.append(CheckpointCallback(max(1, checkpoint_freq // n_envs), str(out / "checkpoints"),
                                             save_vecnormalize=norm is not None))
     if eval_freq:
-        callbacks.append(BrakingEval(out, eval_freq, eval_scenarios, eval_seeds, env_kwargs, at_start=bool(imitate)))
+        callbacks.append(BrakingEval(out, eval_freq, eval_scenarios, eval_seeds, env_kwargs, at_start=bool(imitate or init)))
     model.learn(max(0, total - done), callback=CallbackList(callbacks), progress_bar=progress,
                 reset_num_timesteps=last is None, tb_log_name=algo)
     model.save(out / "model.zip")

@@ -165,3 +165,60 @@ def test_imitation_fits_a_classical_controller():
     assert after < 0.2 * before
     with pytest.raises(ValueError, match="noise"):
         collect("sliding_mode", 10, 1, seed=0, noise=2.0)
+
+
+def test_vecnormalize_beside_pairs_each_model_file_with_its_statistics(tmp_path):
+    from agents.rl import vecnormalize_beside
+
+    assert vecnormalize_beside(tmp_path / "model.zip") == tmp_path / "vecnormalize.pkl"
+    assert vecnormalize_beside(tmp_path / "best_model.zip") == tmp_path / "best_vecnormalize.pkl"
+    assert vecnormalize_beside(tmp_path / "rl_model_512_steps.zip") == tmp_path / "rl_model_vecnormalize_512_steps.pkl"
+
+
+def test_init_starts_from_a_trained_model_and_its_statistics(smoke_run, tmp_path):
+    import pickle
+
+    start = RLAgent.load(smoke_run / "best_model.zip")
+    with (smoke_run / "best_vecnormalize.pkl").open("rb") as f:
+        stats = pickle.load(f)
+    np.testing.assert_array_equal(start.obs_rms.mean, stats.obs_rms.mean)
+    # no learning step (timesteps below one rollout): the weights and statistics come through unchanged
+    out = train("ppo", scenario="straight_dry", timesteps=1, num_envs=8, out=tmp_path / "ft", eval_freq=0,
+                checkpoint_freq=0, progress=False, init=smoke_run / "best_model.zip",
+                hyperparams=_one_rollout_yaml(tmp_path))
+    tuned = RLAgent.load(out / "model.zip")
+    assert tuned.obs_rms.count > stats.obs_rms.count  # the statistics go on from the initial model's
+    obs = np.random.default_rng(2).normal(0.0, 1.0, (16, 30)).astype(np.float32)
+    a = start.model.predict(obs, deterministic=True)[0]
+    b = tuned.model.predict(obs, deterministic=True)[0]
+    np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="init"):
+        train("ppo", scenario="straight_dry", timesteps=8, out=tmp_path / "x", init=tmp_path / "missing.zip")
+
+
+def _one_rollout_yaml(tmp_path):
+    """The shipped PPO YAML with a learning rate of 0: a fine-tune that cannot move the weights."""
+    import yaml
+
+    hp = load_hyperparams("ppo")
+    hp["learning_rate"] = 0.0
+    path = tmp_path / "ppo-lr0.yml"
+    path.write_text(yaml.safe_dump({abs_env.ENV_ID: hp}))
+    return path
+
+
+def test_scenario_mix_draws_each_named_scenario():
+    from agents.train import ScenarioMix, training_scenario
+
+    mix = training_scenario("random:0.5,split_mu:0.5")
+    assert isinstance(mix, ScenarioMix) and mix.names == ("random", "split_mu")
+    assert training_scenario({"straight_ice": 1.0}).names == ("straight_ice",)
+    assert training_scenario("random") == "random"
+    rng = np.random.default_rng(0)
+    names = {mix.sample(rng).name for _ in range(50)}
+    assert names == {"random", "split_mu"}
+    venv = abs_env.sb3.make_vec_env(num_envs=4, seed=0, scenario=mix)
+    assert venv.reset().shape == (4, 30)
+    for bad in ("random:x", "nowhere:1", "random:-1"):
+        with pytest.raises(ValueError, match="scenario mix"):
+            training_scenario(bad)
