@@ -6,6 +6,11 @@ controller's own trajectory); the labels are the controller's unperturbed action
 policy's deterministic action is then fitted to them by mean-squared error, and the
 ``VecNormalize`` observation statistics are set from the same data. Reinforcement learning
 goes on from there.
+
+Started from a trained policy (``abs-env train --init MODEL --imitate NAME --retain-steps N``),
+the teacher's data (on ``--imitate-scenario``) are joined by N steps of the trained policy's own
+actions on the training scenario, collected the same way: the fit then teaches the policy the
+teacher's behaviour where the teacher's data lie and keeps its own elsewhere.
 """
 
 from __future__ import annotations
@@ -16,45 +21,69 @@ from abs_env.sb3 import make_vec_env
 from agents.controllers import make_controller
 
 
-def collect(controller: str, steps: int, num_envs: int, seed: int, noise: float = 0.1,
+def controller_spec(spec: str) -> tuple[str, dict]:
+    """``"pi_slip:cutoff_speed=1.0,kp=25"`` -> ``("pi_slip", {"cutoff_speed": 1.0, "kp": 25.0})``."""
+    name, _, params = spec.partition(":")
+    kwargs = {}
+    for part in filter(None, params.split(",")):
+        key, eq, value = part.partition("=")
+        try:
+            kwargs[key.strip()] = float(value)
+        except ValueError:
+            eq = ""
+        if not eq:
+            raise ValueError(f"imitate: {spec!r}: expected name or name:key=number,key=number")
+    return name, kwargs
+
+
+def collect(controller, steps: int, num_envs: int, seed: int, noise: float = 0.1,
             **env_kwargs) -> tuple[np.ndarray, np.ndarray]:
     """(observations (steps, 30), controller actions (steps, 4)) from noisy closed-loop braking.
 
-    steps: environment steps in all (rounded up to whole vector steps); noise: standard
-    deviation of the perturbation of the executed action (action units, the range is [-1, 1]).
+    controller: a classical controller's name, optionally with parameters as
+    ``name:key=value,key=value`` (one instance per environment), or a memoryless
+    policy with a batch ``predict`` (an ``agents.rl.RLAgent``); steps: environment steps in all
+    (rounded up to whole vector steps); noise: standard deviation of the perturbation of the
+    executed action (action units, the range is [-1, 1]).
     """
     if steps < 1 or num_envs < 1:
         raise ValueError(f"steps and num_envs must be >= 1, got {steps}, {num_envs}")
     if not 0.0 <= noise <= 1.0:
         raise ValueError(f"noise must be in [0, 1], got {noise}")
     venv = make_vec_env(num_envs=num_envs, seed=seed, monitor=False, **env_kwargs)
-    agents = [make_controller(controller) for _ in range(num_envs)]
+    batch = not isinstance(controller, str)
+    agents = [] if batch else [_make(controller) for _ in range(num_envs)]
     rng = np.random.default_rng(seed)
     obs = venv.reset()
     observations, labels = [], []
     for _ in range(-(-steps // num_envs)):
-        actions = np.stack([a.predict(o)[0] for a, o in zip(agents, obs)])
+        if batch:
+            actions = np.asarray(controller.predict(obs, deterministic=True)[0], dtype=np.float32)
+        else:
+            actions = np.stack([a.predict(o)[0] for a, o in zip(agents, obs)])
         observations.append(obs)
         labels.append(actions)
         executed = np.clip(actions + rng.normal(0.0, noise, actions.shape), -1.0, 1.0).astype(np.float32)
         obs, _, dones, _ = venv.step(executed)
-        for i in np.flatnonzero(dones):
+        for i in np.flatnonzero(dones) if not batch else ():
             agents[i].reset()
     venv.close()
     return np.concatenate(observations), np.concatenate(labels)
 
 
 def clone(model, observations: np.ndarray, actions: np.ndarray, epochs: int = 20, batch_size: int = 1024,
-          learning_rate: float = 1e-3, seed: int = 0) -> float:
+          learning_rate: float = 1e-3, seed: int = 0, update_stats: bool = True) -> float:
     """Fit the policy's deterministic action to ``actions``; returns the final mean-squared error.
 
-    The model's VecNormalize (if any) first takes its observation statistics from the data.
+    The model's VecNormalize (if any) first takes its observation statistics from the data
+    (unless update_stats is False: a trained policy keeps the statistics it was trained with).
     """
     import torch
 
     vn = model.get_vec_normalize_env()
     if vn is not None and vn.norm_obs:
-        vn.obs_rms.update(observations)
+        if update_stats:
+            vn.obs_rms.update(observations)
         observations = vn.normalize_obs(observations)
     policy = model.policy
     if not hasattr(policy, "get_distribution"):
@@ -74,3 +103,8 @@ def clone(model, observations: np.ndarray, actions: np.ndarray, epochs: int = 20
             optimiser.step()
     policy.set_training_mode(False)
     return float(loss.detach())
+
+
+def _make(spec: str):
+    name, kwargs = controller_spec(spec)
+    return make_controller(name, **kwargs)

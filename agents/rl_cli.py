@@ -32,6 +32,10 @@ def train(argv: list[str]) -> None:
     p.add_argument("--threads", type=int, default=1, help="torch and numba threads")
     p.add_argument("--imitate", help="first fit the policy to this classical controller's actions (PPO only)")
     p.add_argument("--imitate-steps", type=int, default=200_000, help="environment steps of imitation data")
+    p.add_argument("--imitate-scenario", help="scenario or mix of the imitation data (default: the training one)")
+    p.add_argument("--retain-steps", type=int, default=0,
+                   help="with --init and --imitate: steps of the initial policy's own actions added to the "
+                        "imitation data")
     p.add_argument("--init", type=Path, help="start from this model (.zip; the VecNormalize statistics saved "
                                              "beside it, e.g. best_vecnormalize.pkl for best_model.zip)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -40,7 +44,7 @@ def train(argv: list[str]) -> None:
         out = run(args.algo, args.scenario, args.timesteps, args.seed, args.num_envs, args.out, args.resume,
                   args.hyperparams, args.eval_freq, args.eval_seeds, _names(args.eval_scenarios), args.checkpoint_freq,
                   not args.no_progress, "abs-env train " + shlex.join(argv), args.threads, args.imitate,
-                  args.imitate_steps, args.init)
+                  args.imitate_steps, args.init, args.imitate_scenario, args.retain_steps)
     except ValueError as err:
         p.error(str(err))
     print(f"Model written to {out}/model.zip (vecnormalize.pkl, best_model.zip, checkpoints/, tb/, evaluations.csv)")

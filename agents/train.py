@@ -45,12 +45,18 @@ EVAL_SCENARIOS = ("straight_dry", "straight_wet", "straight_snow", "straight_ice
 @dataclass(frozen=True)
 class ScenarioMix(RandomScenario):
     """Each episode draws one of several named scenarios (``names``) with probabilities ``weights``,
-    then that scenario's own draw (``random`` randomises further; fixed ones differ in sensor noise)."""
+    then that scenario's own draw (``random`` randomises further; fixed ones differ in sensor noise).
+
+    A curved draw whose steady circle the trim cannot settle (``abs_env.vehicle.trim.steady_turn``
+    raises for the ``tire`` model: on ice at high speed, drag and rolling resistance exceed what
+    the capped drive torques carry) is drawn again, so that a long run does not stop at a reset.
+    """
 
     name: str = "mix"
     description: str = "a weighted mix of named scenarios"
     names: tuple[str, ...] = ("random",)
     weights: tuple[float, ...] = (1.0,)
+    tire: str = "sti"
 
     def __post_init__(self) -> None:
         if not self.names or len(self.names) != len(self.weights):
@@ -64,11 +70,24 @@ class ScenarioMix(RandomScenario):
             raise ValueError(f"scenario mix: weights must be >= 0 with a positive sum, got {self.weights}")
 
     def sample(self, rng: np.random.Generator):
+        from abs_env.vehicle import VehicleParams
+        from abs_env.vehicle.trim import steady_turn
+
         w = np.asarray(self.weights, dtype=float)
-        return get_scenario(self.names[int(rng.choice(len(w), p=w / w.sum()))]).sample(rng)
+        for _ in range(100):
+            s = get_scenario(self.names[int(rng.choice(len(w), p=w / w.sum()))]).sample(rng)
+            if s.turn_radius is None:
+                return s
+            try:
+                steady_turn(s.vehicle_params(VehicleParams.paper_sedan()), self.tire, s.speed, s.turn_radius,
+                            s.friction_map.base)
+                return s
+            except ValueError:
+                continue
+        raise ValueError("scenario mix: 100 draws in a row had a steady circle the tyres cannot hold")
 
 
-def training_scenario(value):
+def training_scenario(value, tire: str = "sti"):
     """A scenario name as it is; a mix, ``{name: weight}`` or ``"name:weight,name:weight"``, as a ScenarioMix."""
     if isinstance(value, str) and ":" not in value:
         return value
@@ -82,7 +101,7 @@ def training_scenario(value):
                 raise ValueError(f"scenario mix {value!r}: expected name:weight,name:weight") from None
         value = pairs
     if isinstance(value, dict):
-        return ScenarioMix(names=tuple(value), weights=tuple(float(w) for w in value.values()))
+        return ScenarioMix(names=tuple(value), weights=tuple(float(w) for w in value.values()), tire=tire)
     return value
 
 
@@ -90,7 +109,7 @@ def _env_kwargs(env_kwargs: dict) -> dict:
     """The environment keyword arguments with a scenario mix built."""
     if "scenario" not in env_kwargs:
         return dict(env_kwargs)
-    return {**env_kwargs, "scenario": training_scenario(env_kwargs["scenario"])}
+    return {**env_kwargs, "scenario": training_scenario(env_kwargs["scenario"], env_kwargs.get("tire", "sti"))}
 
 
 def hyperparams_path(algo: str) -> Path:
@@ -220,7 +239,8 @@ def train(algo: str = "ppo", scenario: str | None = None, timesteps: int | None 
           hyperparams: str | Path | None = None, eval_freq: int = 500_000, eval_seeds: int = 2,
           eval_scenarios: Sequence[str] = EVAL_SCENARIOS, checkpoint_freq: int = 1_000_000,
           progress: bool = True, command: str | None = None, threads: int = 1, imitate: str | None = None,
-          imitate_steps: int = 200_000, init: str | Path | None = None) -> Path:
+          imitate_steps: int = 200_000, init: str | Path | None = None, imitate_scenario: str | None = None,
+          retain_steps: int = 0) -> Path:
     """Train a policy; returns the run folder (default ``runs/train-<algo>-<scenario>-seed<seed>``).
 
     scenario, timesteps, num_envs: override the YAML's ``env_kwargs.scenario``, ``n_timesteps``
@@ -230,7 +250,10 @@ def train(algo: str = "ppo", scenario: str | None = None, timesteps: int | None 
     controller whose actions the new policy is first fitted to (``agents.imitation``, PPO only)
     over imitate_steps environment steps; init: a model file (``model.zip``, ``best_model.zip``
     or a checkpoint) to start from, with its VecNormalize statistics (``agents.rl.vecnormalize_beside``),
-    which go on updating; the algorithm's hyperparameters are this run's.
+    which go on updating; the algorithm's hyperparameters are this run's. imitate_scenario: the
+    scenario (or mix) of the imitation data (default: the training scenario); retain_steps (with
+    init and imitate): steps of the initial policy's own actions on the training scenario added
+    to the imitation data, so that the fit keeps its behaviour outside the teacher's data.
     """
     cls = _algo_class(algo)
     hp = load_hyperparams(algo, hyperparams)
@@ -249,19 +272,24 @@ def train(algo: str = "ppo", scenario: str | None = None, timesteps: int | None 
         init = Path(init)
         if not init.is_file():
             raise ValueError(f"init: no such file {init}")
-        if imitate:
-            raise ValueError("init and imitate exclude each other")
         if resume:
             raise ValueError("init and resume exclude each other (resume goes on from the run's own checkpoint)")
+    if retain_steps < 0 or (retain_steps and not (init is not None and imitate)):
+        raise ValueError("retain_steps: >= 0, and only with init and imitate (the initial policy's own actions)")
+    if imitate_scenario is not None:
+        _env_kwargs({"scenario": imitate_scenario})
+    imitation = {"imitate": imitate, "imitate_steps": imitate_steps, "imitate_scenario": imitate_scenario,
+                 "retain_steps": retain_steps}
     with threads_limited(threads):
         return _run(cls, hp, algo, env_kwargs, total, n_envs, seed, Path(out) if out else None, resume, eval_freq,
                     range(1000, 1000 + eval_seeds), tuple(eval_scenarios), checkpoint_freq, progress, command,
-                    imitate, imitate_steps, init)
+                    imitation, init)
 
 
 def _run(cls, hp, algo, env_kwargs, total, n_envs, seed, out, resume, eval_freq, eval_seeds, eval_scenarios,
-         checkpoint_freq, progress, command, imitate, imitate_steps, init=None) -> Path:
+         checkpoint_freq, progress, command, imitation, init=None) -> Path:
     """The body of :func:`train`, with validated arguments."""
+    imitate, imitate_steps = imitation["imitate"], imitation["imitate_steps"]
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -299,12 +327,25 @@ def _run(cls, hp, algo, env_kwargs, total, n_envs, seed, out, resume, eval_freq,
         if imitate:
             from agents.imitation import clone, collect
 
-            obs, actions = collect(imitate, imitate_steps, n_envs, seed, **_env_kwargs(env_kwargs))
-            print(f"imitation of {imitate}: {len(obs)} samples, mse {clone(model, obs, actions, seed=seed):.4g}", flush=True)
+            scen = imitation["imitate_scenario"]
+            teacher_kwargs = _env_kwargs({**env_kwargs, "scenario": scen} if scen is not None else env_kwargs)
+            obs, actions = collect(imitate, imitate_steps, n_envs, seed, **teacher_kwargs)
+            if imitation["retain_steps"]:
+                vn = model.get_vec_normalize_env()
+                own = RLAgent(model) if vn is None else RLAgent(model, vn.obs_rms if vn.norm_obs else None,
+                                                                vn.clip_obs, vn.epsilon)
+                o2, a2 = collect(own, imitation["retain_steps"], n_envs, seed + 1, **_env_kwargs(env_kwargs))
+                obs, actions = np.concatenate([obs, o2]), np.concatenate([actions, a2])
+            # from a trained policy: a gentler fit that keeps its observation statistics
+            fit = dict(epochs=15, learning_rate=3e-4, update_stats=False) if init is not None else {}
+            mse = clone(model, obs, actions, seed=seed, **fit)
+            print(f"imitation of {imitate}: {len(obs)} samples, mse {mse:.4g}", flush=True)
     (out / "config.yml").write_text(yaml.safe_dump({
         "algo": algo, "hyperparams": hp, "env_kwargs": env_kwargs, "timesteps": total, "num_envs": n_envs,
         "seed": seed, "imitate": imitate, "imitate_steps": imitate_steps if imitate else None,
         "init": str(init) if init is not None else None,
+        "imitate_scenario": imitation["imitate_scenario"] if imitate else None,
+        "retain_steps": imitation["retain_steps"] or None,
         "command": command or " ".join(sys.argv)}, sort_keys=False))
     callbacks = []
     if checkpoint_freq:
