@@ -222,3 +222,26 @@ def test_scenario_mix_draws_each_named_scenario():
     for bad in ("random:x", "nowhere:1", "random:-1"):
         with pytest.raises(ValueError, match="scenario mix"):
             training_scenario(bad)
+
+
+def test_imitation_from_a_trained_policy_keeps_its_own_actions_beside_the_teacher(smoke_run, tmp_path):
+    import yaml
+
+    from agents.imitation import collect, controller_spec
+
+    assert controller_spec("pi_slip:cutoff_speed=0.5,kp=25") == ("pi_slip", {"cutoff_speed": 0.5, "kp": 25.0})
+    with pytest.raises(ValueError, match="imitate"):
+        controller_spec("pi_slip:cutoff_speed")
+    agent = RLAgent.load(smoke_run / "best_model.zip")
+    obs, actions = collect(agent, 64, 8, 0, scenario="straight_dry")
+    assert obs.shape == (64, 30) and actions.shape == (64, 4)
+    np.testing.assert_allclose(actions, agent.predict(obs)[0], atol=1e-6)  # labels: the policy's own actions
+    out = train("ppo", scenario="straight_dry", timesteps=1, num_envs=8, out=tmp_path / "ft", eval_freq=0,
+                checkpoint_freq=0, progress=False, init=smoke_run / "best_model.zip",
+                imitate="sliding_mode:target_slip=0.1", imitate_scenario="straight_wet", imitate_steps=256,
+                retain_steps=256)
+    config = yaml.safe_load((out / "config.yml").read_text())
+    assert config["imitate_scenario"] == "straight_wet" and config["retain_steps"] == 256
+    assert RLAgent.load(out / "model.zip").predict(obs)[0].shape == (64, 4)
+    with pytest.raises(ValueError, match="retain_steps"):
+        train("ppo", scenario="straight_dry", timesteps=8, out=tmp_path / "x", imitate="pi_slip", retain_steps=8)
