@@ -22,8 +22,8 @@ from __future__ import annotations
 import csv
 import re
 import sys
-from pathlib import Path
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
