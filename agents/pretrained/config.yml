@@ -20,10 +20,12 @@ command: >-
   abs-env train --algo ppo --init base/model.zip --imitate pi_slip:cutoff_speed=0.5
   --imitate-scenario split_mu --imitate-steps 60000 --retain-steps 400000
   --scenario random:0.6,straight_ice:0.25,straight_snow:0.05,braking_in_turn:0.1
-  --timesteps 1 --seed 0 --out runs/dist-E5 --no-progress
+  --timesteps 1 --seed 1 --out runs/dist-E7 --no-progress
 hyperparams: agents/hyperparams/ppo.yml
 selected: best_model.zip + best_vecnormalize.pkl of that run, the refitted policy as evaluated before any PPO step
-  (evaluation score 0.947 on the eight evaluation scenarios, no lock; the base policy 0.85)
+  (evaluation score 0.939 on the eight evaluation scenarios, no lock; the base policy 0.85)
 not_used: >-
+  the same command with --seed 0 (evaluation score 0.947; full preset mean efficiency 0.949 but random seed 0
+  locked 0.20 s, against 0.09 s here);
   PPO fine-tunes of the base or the refitted policy (lock weight 3, yaw weight 2-3, learning rate 5e-5 or 2e-4,
   scenario mixes with split_mu and straight_ice) lowered the evaluation score within 0.2-0.6 M steps
