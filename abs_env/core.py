@@ -28,6 +28,7 @@ from abs_env.vehicle.trim import steady_turn
 OBS_MODES = ("estimated", "measured", "true")
 ACTION_MODES = ("torque", "valve")
 LOCK_SLIP = 0.9  # braking slip above which a wheel counts as locked (SPEC §8)
+MAX_DRAWS = 100  # redraws of a randomised start before reset gives up
 LOCK_SPEED = 3.0  # m/s: locks below this speed are neither penalised nor counted
 VALVE_RATES = np.array([-30000.0, 0.0, 15000.0])  # N m/s of command change for dump, hold, build
 TRUE_KEYS = ("t", "x", "y", "psi", "vx", "vy", "r", "ax", "ay", "omega", "slip", "slip_angle", "Fx", "Fy", "Fz",
@@ -182,10 +183,27 @@ class ABSCore:
             self._steer_prof[i] = [s.steer.initial, s.steer.angle, s.steer.start]
 
     # ------------------------------------------------------------------ reset
+    def _draw(self, rng: np.random.Generator) -> Scenario:
+        """The episode's scenario. A randomised curved start whose circle the car cannot hold
+        (:func:`abs_env.vehicle.trim.steady_turn` raises: on ice at high speed drag and rolling
+        resistance exceed what the tyres carry) is drawn again; a fixed scenario raises."""
+        for _ in range(MAX_DRAWS):
+            s = self.scenario.sample(rng)
+            if s.turn_radius is None or not isinstance(self.scenario, RandomScenario):
+                return s
+            try:
+                steady_turn(s.vehicle_params(self.base_params), self.tire_name, s.speed, s.turn_radius,
+                            s.friction_map.base)
+                return s
+            except ValueError:
+                continue
+        raise ValueError(f"scenario {self.scenario.name!r}: {MAX_DRAWS} draws in a row had a steady circle "
+                         "the tyres cannot hold")
+
     def reset(self, indices: np.ndarray, rngs: list[np.random.Generator]) -> None:
         """Start new episodes for `indices`, each drawing its scenario and noise from its own generator."""
         idx = np.asarray(indices, dtype=np.int64)
-        scen = [self.scenario.sample(rng) for rng in rngs]
+        scen = [self._draw(rng) for rng in rngs]
         params = [s.vehicle_params(self.base_params) for s in scen]
         speeds = np.array([s.speed for s in scen])
         headings = np.array([s.heading for s in scen])

@@ -46,17 +46,13 @@ EVAL_SCENARIOS = ("straight_dry", "straight_wet", "straight_snow", "straight_ice
 class ScenarioMix(RandomScenario):
     """Each episode draws one of several named scenarios (``names``) with probabilities ``weights``,
     then that scenario's own draw (``random`` randomises further; fixed ones differ in sensor noise).
-
-    A curved draw whose steady circle the trim cannot settle (``abs_env.vehicle.trim.steady_turn``
-    raises for the ``tire`` model: on ice at high speed, drag and rolling resistance exceed what
-    the capped drive torques carry) is drawn again, so that a long run does not stop at a reset.
+    As for ``random``, the environment draws again where a curved start cannot be held.
     """
 
     name: str = "mix"
     description: str = "a weighted mix of named scenarios"
     names: tuple[str, ...] = ("random",)
     weights: tuple[float, ...] = (1.0,)
-    tire: str = "sti"
 
     def __post_init__(self) -> None:
         if not self.names or len(self.names) != len(self.weights):
@@ -70,24 +66,11 @@ class ScenarioMix(RandomScenario):
             raise ValueError(f"scenario mix: weights must be >= 0 with a positive sum, got {self.weights}")
 
     def sample(self, rng: np.random.Generator):
-        from abs_env.vehicle import VehicleParams
-        from abs_env.vehicle.trim import steady_turn
-
         w = np.asarray(self.weights, dtype=float)
-        for _ in range(100):
-            s = get_scenario(self.names[int(rng.choice(len(w), p=w / w.sum()))]).sample(rng)
-            if s.turn_radius is None:
-                return s
-            try:
-                steady_turn(s.vehicle_params(VehicleParams.paper_sedan()), self.tire, s.speed, s.turn_radius,
-                            s.friction_map.base)
-                return s
-            except ValueError:
-                continue
-        raise ValueError("scenario mix: 100 draws in a row had a steady circle the tyres cannot hold")
+        return get_scenario(self.names[int(rng.choice(len(w), p=w / w.sum()))]).sample(rng)
 
 
-def training_scenario(value, tire: str = "sti"):
+def training_scenario(value):
     """A scenario name as it is; a mix, ``{name: weight}`` or ``"name:weight,name:weight"``, as a ScenarioMix."""
     if isinstance(value, str) and ":" not in value:
         return value
@@ -101,7 +84,7 @@ def training_scenario(value, tire: str = "sti"):
                 raise ValueError(f"scenario mix {value!r}: expected name:weight,name:weight") from None
         value = pairs
     if isinstance(value, dict):
-        return ScenarioMix(names=tuple(value), weights=tuple(float(w) for w in value.values()), tire=tire)
+        return ScenarioMix(names=tuple(value), weights=tuple(float(w) for w in value.values()))
     return value
 
 
@@ -109,7 +92,7 @@ def _env_kwargs(env_kwargs: dict) -> dict:
     """The environment keyword arguments with a scenario mix built."""
     if "scenario" not in env_kwargs:
         return dict(env_kwargs)
-    return {**env_kwargs, "scenario": training_scenario(env_kwargs["scenario"], env_kwargs.get("tire", "sti"))}
+    return {**env_kwargs, "scenario": training_scenario(env_kwargs["scenario"])}
 
 
 def hyperparams_path(algo: str) -> Path:

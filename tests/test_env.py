@@ -248,3 +248,27 @@ def test_curved_random_starts_settle_on_their_circle_and_an_impossible_circle_ra
     assert np.abs(t["slip"]).max() < 0.05
     with pytest.raises(ValueError, match="steady circle"):
         steady_turn(VehicleParams.paper_sedan(), "sti", 20.0, 50.0, "ice")  # 8 m/s² on ice
+
+
+def test_a_randomised_circle_the_car_cannot_hold_is_drawn_again_and_a_fixed_one_raises():
+    """At 36 m/s on ice drag and rolling resistance exceed what the tyres carry, so no trim holds
+    even a wide circle: a randomised start is drawn again, a fixed scenario raises at reset."""
+    from abs_env.scenarios import RandomScenario
+
+    impossible = Scenario("wide_ice", "", 36.0, "ice", duration=5.0, turn_radius=11465.0)
+    straight = Scenario("straight_ice", "", 20.0, "ice", duration=5.0)
+
+    class FirstImpossible(RandomScenario):
+        def __init__(self) -> None:
+            self.draws = 0
+
+        def sample(self, rng):
+            self.draws += 1
+            return impossible if self.draws == 1 else straight
+
+    scenario = FirstImpossible()
+    env = gym.make(ID, scenario=scenario)
+    env.reset(seed=0)
+    assert scenario.draws == 2 and env.unwrapped.core.scenarios[0].turn_radius is None
+    with pytest.raises(ValueError, match="steady circle"):
+        gym.make(ID, scenario=impossible).reset(seed=0)
