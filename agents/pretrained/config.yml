@@ -29,3 +29,6 @@ not_used: >-
   locked 0.20 s, against 0.09 s here);
   PPO fine-tunes of the base or the refitted policy (lock weight 3, yaw weight 2-3, learning rate 5e-5 or 2e-4,
   scenario mixes with split_mu and straight_ice) lowered the evaluation score within 0.2-0.6 M steps
+code: >-
+  the refit ran at commit dc23d88, whose estimator had sigma_ax 0.1 m/s²; the table in the README evaluates the
+  policy with the current estimator (sigma_ax 0.06), on which the same command collects slightly different data
