@@ -124,9 +124,10 @@ class SpeedProbe:
     for ``window`` s (not a single noisy sample; an unbraked wheel, μ̂ ≈ 0, is one on any road).
 
     After ``probe_after`` s of ABS control (some wheel's command held more than ``free_torque``
-    N m below the driver's demand) on low friction (measured deceleration below ``probe_decel``
-    m/s²: long stops, where dead reckoning drifts; a high-friction stop is over in a few seconds
-    and a released wheel there upsets the yaw balance) without an anchor, one rear wheel
+    N m below the driver's demand) on low and medium friction (measured deceleration below
+    ``probe_decel`` m/s², friction up to about 0.5: long stops, where dead reckoning drifts, the
+    more so with a payload the estimator does not know of; a high-friction stop is over in a few
+    seconds and a released wheel there upsets the yaw balance) without an anchor, one rear wheel
     (alternating) is released until it has spun up to the car's speed or ``probe_max`` s have
     passed. Spin-up is over when the wheel's estimated slip is below ``anchor_slip`` and its
     acceleration over the last ``window`` s (least-squares slope of its speed) exceeds the
@@ -137,7 +138,7 @@ class SpeedProbe:
 
     def __init__(self, probe_after: float = 1.0, probe_max: float = 1.5, anchor_slip: float = 0.03,
                  anchor_tol: float = 0.01, slip_stiffness: float = 20.0, window: float = 0.1,
-                 settle_accel: float = 1.5, free_torque: float = 20.0, probe_decel: float = 3.0,
+                 settle_accel: float = 1.5, free_torque: float = 20.0, probe_decel: float = 5.0,
                  dt: float = 0.01) -> None:
         values = dict(probe_after=probe_after, probe_max=probe_max, anchor_slip=anchor_slip, anchor_tol=anchor_tol,
                       slip_stiffness=slip_stiffness, window=window, settle_accel=settle_accel,

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import abs_env
-from abs_env.scenarios import REGISTRY
+from abs_env.road import FrictionMap
+from abs_env.scenarios import REGISTRY, Scenario
 from agents.controllers import CLASSICAL, NoABS, make_controller
 
 
@@ -240,6 +241,17 @@ def test_pi_slip_does_not_lock_with_a_payload_estimator_fed(scenario):
     car and the slip loop, fed a low estimate, over-brakes (0.19 s of lock on wet asphalt with the
     earlier, looser ``sigma_ax`` of 0.1 m/s²)."""
     loaded = dataclasses.replace(REGISTRY[scenario], payload=300.0)
+    m = _episode(make_controller("pi_slip"), loaded)
+    assert m["stopped"] == 1.0
+    assert m["lock_time"] <= 0.1
+
+
+def test_speed_probe_runs_on_medium_friction_with_a_payload():
+    """Wet cobblestone (μ 0.38) brakes at about 3.7 m/s²: with 300 kg the estimator does not know
+    of, its dead-reckoned speed drifts over the 8 s stop, and with the probe limited to below
+    3 m/s² the estimator-fed PI locked 0.27–0.34 s near the end (four noise seeds)."""
+    road = FrictionMap.mu_jump("dry_concrete", "wet_cobblestone", 10.0)
+    loaded = Scenario("cobblestone_payload", "", 30.0, road, duration=13.0, payload=300.0)
     m = _episode(make_controller("pi_slip"), loaded)
     assert m["stopped"] == 1.0
     assert m["lock_time"] <= 0.1
