@@ -28,11 +28,11 @@ def controller_spec(spec: str) -> tuple[str, dict]:
     for part in filter(None, params.split(",")):
         key, eq, value = part.partition("=")
         try:
+            if not eq:
+                raise ValueError
             kwargs[key.strip()] = float(value)
         except ValueError:
-            eq = ""
-        if not eq:
-            raise ValueError(f"imitate: {spec!r}: expected name or name:key=number,key=number")
+            raise ValueError(f"imitate: {spec!r}: expected name or name:key=number,key=number") from None
     return name, kwargs
 
 
@@ -65,7 +65,7 @@ def collect(controller, steps: int, num_envs: int, seed: int, noise: float = 0.1
         labels.append(actions)
         executed = np.clip(actions + rng.normal(0.0, noise, actions.shape), -1.0, 1.0).astype(np.float32)
         obs, _, dones, _ = venv.step(executed)
-        for i in np.flatnonzero(dones) if not batch else ():
+        for i in np.flatnonzero(dones) if agents else ():  # classical controllers keep state per episode
             agents[i].reset()
     venv.close()
     return np.concatenate(observations), np.concatenate(labels)

@@ -93,7 +93,13 @@ class RLAgent:
         if not vn_path.is_file():
             return cls(model)
         with vn_path.open("rb") as f:
-            vn = pickle.load(f)
+            return cls.normalised(model, pickle.load(f))
+
+    @classmethod
+    def normalised(cls, model, vn) -> "RLAgent":
+        """The agent of ``model`` with the observation statistics of the ``VecNormalize`` ``vn`` (None: none)."""
+        if vn is None:
+            return cls(model)
         return cls(model, vn.obs_rms if vn.norm_obs else None, vn.clip_obs, vn.epsilon)
 
     def reset(self) -> None:

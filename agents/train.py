@@ -178,8 +178,7 @@ class BrakingEval(BaseCallback):
     def run(self) -> float:
         """Evaluate now; returns the score."""
         vn = self.model.get_vec_normalize_env()
-        agent = RLAgent(self.model) if vn is None else RLAgent(self.model, vn.obs_rms if vn.norm_obs else None,
-                                                               vn.clip_obs, vn.epsilon)
+        agent = RLAgent.normalised(self.model, vn)
         rows = evaluate(agent, self.scenarios, self.seeds, **self.env_kwargs)
         value = score(rows)
         path = self.out / "evaluations.csv"
@@ -314,9 +313,7 @@ def _run(cls, hp, algo, env_kwargs, total, n_envs, seed, out, resume, eval_freq,
             teacher_kwargs = _env_kwargs({**env_kwargs, "scenario": scen} if scen is not None else env_kwargs)
             obs, actions = collect(imitate, imitate_steps, n_envs, seed, **teacher_kwargs)
             if imitation["retain_steps"]:
-                vn = model.get_vec_normalize_env()
-                own = RLAgent(model) if vn is None else RLAgent(model, vn.obs_rms if vn.norm_obs else None,
-                                                                vn.clip_obs, vn.epsilon)
+                own = RLAgent.normalised(model, model.get_vec_normalize_env())
                 o2, a2 = collect(own, imitation["retain_steps"], n_envs, seed + 1, **_env_kwargs(env_kwargs))
                 obs, actions = np.concatenate([obs, o2]), np.concatenate([actions, a2])
             # from a trained policy: a gentler fit that keeps its observation statistics
