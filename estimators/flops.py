@@ -190,10 +190,9 @@ def count_srekf_step(variant: str = "observable", params: EstimatorParams | None
     p = model.VARIANTS[variant]
     Xc, Sc = _counting(X), _counting(S)
     out = np.empty((1, srekf.outputs.width(p)), object)
-    nf, ni = srekf.scratch_size(p)
     Flop.reset()
     _KERNELS["_run_range"](0, 1, Xc, Sc, _counting(Tb), _counting(y), _counting(steer), params.packed(dt).tolist(),
-                           p, out, np.zeros(nf, object), np.zeros(ni, np.int64))  # fmt: skip
+                           p, out, np.zeros(srekf.scratch_size(p), object))  # fmt: skip
     return _tally()
 
 

@@ -40,26 +40,32 @@ _FAST = {"reassoc", "contract"}
 
 
 @njit(cache=True, fastmath=_FAST)
-def _reflect(M, k, piv, c0, c1, r0, r1, sparse, idx):
+def _reflect(M, k, piv, c0, c1, r0, r1, trim, v):
     """Zero ``M[k, c0:c1]`` into ``M[k, piv]`` with one Householder reflector from the right.
 
     The reflector (sign-adjusted so that ``M[k, piv]`` ends non-negative) is applied to
     rows ``r0:r1`` over the columns ``{piv} ∪ [c0, c1)``; ``piv`` must lie outside
-    ``[c0, c1)``. Columns outside that set are untouched. With ``sparse`` the columns where
-    row ``k`` is exactly zero are skipped, which changes no result (their reflector entries
-    are zero). ``idx`` is an integer buffer of at least ``c1 - c0`` entries.
+    ``[c0, c1)``. Columns outside that set are untouched. With ``trim`` the exact zeros at
+    either end of ``M[k, c0:c1]`` are left out, which changes no result (their reflector
+    entries are zero). The reflector is copied into the buffer ``v`` (at least ``c1 - c0``
+    entries): the row updates write ``M``, and only a separate reflector lets the compiler
+    vectorise them.
     """
     zero = M.dtype.type(0)
     one = M.dtype.type(1)
-    cnt = 0
+    if trim:
+        while c0 < c1 and M[k, c0] == zero:
+            c0 += 1
+        while c1 > c0 and M[k, c1 - 1] == zero:
+            c1 -= 1
+    m = c1 - c0
     alpha = M[k, piv]
     ss = alpha * alpha
-    for c in range(c0, c1):
-        e = M[k, c]
-        if not sparse or e != zero:
-            idx[cnt] = c
-            cnt += 1
-            ss += e * e
+    src = M[k, c0:c1]
+    for c in range(m):
+        e = src[c]
+        v[c] = e
+        ss += e * e
     if ss == zero:
         return
     nrm = np.sqrt(ss)
@@ -67,19 +73,18 @@ def _reflect(M, k, piv, c0, c1, r0, r1, sparse, idx):
     vp = alpha + nrm if flip else alpha - nrm
     scale = one / (nrm * abs(vp))
     for r in range(r0, r1):
+        row = M[r, c0:c1]  # a slice, indexed from 0: no negative-index handling in the inner loops
         d = vp * M[r, piv]
-        for t in range(cnt):
-            c = idx[t]
-            d += M[k, c] * M[r, c]
+        for c in range(m):
+            d += v[c] * row[c]
         d *= scale
         u = M[r, piv] - d * vp
         M[r, piv] = -u if flip else u
-        for t in range(cnt):
-            c = idx[t]
-            M[r, c] -= d * M[k, c]
+        for c in range(m):
+            row[c] -= d * v[c]
     M[k, piv] = nrm
-    for t in range(cnt):
-        M[k, idx[t]] = zero
+    for c in range(m):
+        src[c] = zero
 
 
 @njit(cache=True, fastmath=_FAST)
@@ -96,12 +101,14 @@ def _upper_inverse(U, n, X):
             X[i, j] = zero
         for k in range(i + 1, n):
             u = U[i, k]
-            for j in range(k, n):
-                X[i, j] += u * X[k, j]
+            xi, xk = X[i, k:], X[k, k:]  # slices indexed from 0 (see _reflect)
+            for j in range(n - k):
+                xi[j] += u * xk[j]
         d = one / U[i, i]
         X[i, i] = d
-        for j in range(i + 1, n):
-            X[i, j] = -X[i, j] * d
+        xi = X[i, i + 1:]
+        for j in range(n - 1 - i):
+            xi[j] = -xi[j] * d
 
 
 @njit(cache=True, fastmath=_FAST)
@@ -116,7 +123,7 @@ def _lower_solve_rows(L, m, X):
 
 
 @njit(cache=True, fastmath=_FAST)
-def _whiten(C, Dv, y, Wt, n, Lv, idx):
+def _whiten(C, Dv, y, Wt, n, Lv, v):
     """Write ``(Dv⁻¹ [C, y])ᵀ`` into ``Wt[:, n:n+p]``; diagonal ``Dv`` is a scaling, else ``Dv`` is LQ-triangularised into ``Lv``."""
     one = Wt.dtype.type(1)
     zero = Wt.dtype.type(0)
@@ -141,7 +148,7 @@ def _whiten(C, Dv, y, Wt, n, Lv, idx):
             Lv[i, j] = Dv[i, j]
     if not lower:
         for i in range(p):
-            _reflect(Lv, i, i, i + 1, p, i + 1, p, True, idx)
+            _reflect(Lv, i, i, i + 1, p, i + 1, p, True, v)
     for i in range(p):
         for j in range(n):
             Wt[j, n + i] = C[i, j]
@@ -165,41 +172,36 @@ def _finish(Wt, n, p, x1, S1):
 
 
 @njit(cache=True, fastmath=_FAST)
-def _structured(x, S, A, b, Bw, C, Dv, y, x1, S1, Mw, Ui, Wt, Lv, xp, res, idx, nz):
+def _structured(x, S, A, b, Bw, C, Dv, y, x1, S1, Mw, Ui, Wt, Lv, xp, res, v):
     """Structured two-QR step; ``x1``/``S1`` may alias ``x``/``S``. ``xp`` receives ``A x + b``.
 
     The information update is solved for the correction ``x1 - xp`` (prior information
     vector zero, right-hand side the innovation ``y - C xp``): the same least-squares
     problem, but its right-hand sides are of the size of the uncertainty rather than of
     the state, which keeps float32 accurate when the state is large against its std.
-    Exact zeros of ``A`` and of the reflected rows are skipped (no effect on the result).
+    Exact zeros of ``A`` and at the ends of the reflected rows are skipped (no effect on the result).
     """
     zero = x.dtype.type(0)
     n = x.shape[0]
     q = Bw.shape[1]
     p = y.shape[0]
     for i in range(n):
-        cnt = 0
-        for k in range(n):
-            if A[i, k] != zero:
-                nz[cnt] = k
-                cnt += 1
         for c in range(q):
             Mw[i, c] = Bw[i, c]
+        row = Mw[i, q:]
         for j in range(n):
-            s = zero
-            for t in range(cnt):
-                k = nz[t]
-                if k > j:
-                    break
-                s += A[i, k] * S[k, j]
-            Mw[i, q + j] = s
+            row[j] = zero
         u = b[i]
-        for t in range(cnt):
-            u += A[i, nz[t]] * x[nz[t]]
+        for k in range(n):
+            a = A[i, k]
+            if a != zero:
+                rk, sk = row[k:], S[k, k:]  # S is upper triangular
+                for j in range(n - k):
+                    rk[j] += a * sk[j]
+                u += a * x[k]
         xp[i] = u
     for i in range(n - 1, -1, -1):
-        _reflect(Mw, i, q + i, 0, q + i, 0, i, True, idx)
+        _reflect(Mw, i, q + i, 0, q + i, 0, i, True, v)
     _upper_inverse(Mw[:, q:], n, Ui)
     for j in range(n):
         for i in range(n):
@@ -210,9 +212,9 @@ def _structured(x, S, A, b, Bw, C, Dv, y, x1, S1, Mw, Ui, Wt, Lv, xp, res, idx, 
         for k in range(n):
             u -= C[i, k] * xp[k]
         res[i] = u
-    _whiten(C, Dv, res, Wt, n, Lv, idx)
+    _whiten(C, Dv, res, Wt, n, Lv, v)
     for j in range(n):
-        _reflect(Wt, j, j, n, n + p, j + 1, n + 1, True, idx)
+        _reflect(Wt, j, j, n, n + p, j + 1, n + 1, True, v)
     nis = _finish(Wt, n, p, x1, S1)
     for i in range(n):
         x1[i] += xp[i]
@@ -220,7 +222,7 @@ def _structured(x, S, A, b, Bw, C, Dv, y, x1, S1, Mw, Ui, Wt, Lv, xp, res, idx, 
 
 
 @njit(cache=True, fastmath=_FAST)
-def _literal(x, S, A, b, Bw, C, Dv, y, x1, S1, L, Wt, idx):
+def _literal(x, S, A, b, Bw, C, Dv, y, x1, S1, L, Wt, v):
     """The paper's dense two-QR step; ``x1``/``S1`` may alias ``x``/``S``."""
     zero = L.dtype.type(0)
     one = L.dtype.type(1)
@@ -245,7 +247,7 @@ def _literal(x, S, A, b, Bw, C, Dv, y, x1, S1, L, Wt, idx):
         for c in range(p):
             L[n + i, n + q + c] = Dv[i, c]
     for i in range(m):
-        _reflect(L, i, i, i + 1, w, i + 1, m, False, idx)
+        _reflect(L, i, i, i + 1, w, i + 1, m, False, v)
     for j in range(n):
         for i in range(n):
             Wt[j, i] = one if i == j else zero
@@ -260,43 +262,43 @@ def _literal(x, S, A, b, Bw, C, Dv, y, x1, S1, L, Wt, idx):
         Wt[n, n + i] = y[i]
     _lower_solve_rows(L, m, Wt)
     for j in range(n):
-        _reflect(Wt, j, j, j + 1, m, j + 1, n + 1, False, idx)
+        _reflect(Wt, j, j, j + 1, m, j + 1, n + 1, False, v)
     return _finish(Wt, n, p, x1, S1)
 
 
 @njit(cache=True)
 def workspace_size(n, p, q):
-    """Lengths ``(float, int)`` of the flat buffers that :func:`carve` splits."""
-    return n * (q + n) + n * n + (n + 1) * (n + p) + p * p + n + (n + p) * (n + q + p) + p, (n + q + p) + n
+    """Length of the flat buffer that :func:`carve` splits."""
+    return n * (q + n) + n * n + (n + 1) * (n + p) + p * p + n + (n + p) * (n + q + p) + p + (n + q + p)
 
 
 @njit(cache=True)
-def carve(buf, ibuf, n, p, q):
-    """Scratch arrays of one step, ``(Mw, Ui, Wt, Lv, xp, L, res, idx, nz)``, as views of ``buf``/``ibuf``."""
-    shapes = ((n, q + n), (n, n), (n + 1, n + p), (p, p), (1, n), (n + p, n + q + p), (1, p))
+def carve(buf, n, p, q):
+    """Scratch arrays of one step, ``(Mw, Ui, Wt, Lv, xp, L, res, v)``, as views of ``buf``
+    (``v`` the reflector buffer of :func:`_reflect`)."""
+    shapes = ((n, q + n), (n, n), (n + 1, n + p), (p, p), (1, n), (n + p, n + q + p), (1, p), (1, n + q + p))
     views = []
     o = 0
     for r, c in shapes:
         views.append(buf[o:o + r * c].reshape((r, c)))
         o += r * c
-    Mw, Ui, Wt, Lv, xp, L, res = views
-    return Mw, Ui, Wt, Lv, xp[0], L, res[0], ibuf[:n + q + p], ibuf[n + q + p:n + q + p + n]
+    Mw, Ui, Wt, Lv, xp, L, res, v = views
+    return Mw, Ui, Wt, Lv, xp[0], L, res[0], v[0]
 
 
 @njit(cache=True)
 def workspace(n, p, q, dtype):
     """Freshly allocated scratch arrays of one step (see :func:`carve`)."""
-    nf, ni = workspace_size(n, p, q)
-    return carve(np.zeros(nf, dtype), np.zeros(ni, np.int64), n, p, q)
+    return carve(np.zeros(workspace_size(n, p, q), dtype), n, p, q)
 
 
 @njit(cache=True, fastmath=_FAST)
 def step_one(form, x, S, A, b, Bw, C, Dv, y, x1, S1, ws):
     """One step of the chosen form (0 structured, 1 literal) with workspace ``ws``; returns NIS."""
-    Mw, Ui, Wt, Lv, xp, L, res, idx, nz = ws
+    Mw, Ui, Wt, Lv, xp, L, res, v = ws
     if form == 0:
-        return _structured(x, S, A, b, Bw, C, Dv, y, x1, S1, Mw, Ui, Wt, Lv, xp, res, idx, nz)
-    return _literal(x, S, A, b, Bw, C, Dv, y, x1, S1, L, Wt, idx)
+        return _structured(x, S, A, b, Bw, C, Dv, y, x1, S1, Mw, Ui, Wt, Lv, xp, res, v)
+    return _literal(x, S, A, b, Bw, C, Dv, y, x1, S1, L, Wt, v)
 
 
 @njit(cache=True, fastmath=_FAST)

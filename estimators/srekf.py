@@ -67,17 +67,15 @@ def _report(X, S, ym, steer, prm, innovation, nis, out):
 
 @njit(cache=True)
 def scratch_size(p):
-    """Lengths ``(float, int)`` of one chunk's scratch for ``p`` measurements."""
-    nf, ni = workspace_size(N_STATE, p, N_STATE)
-    return nf + 2 * N_STATE * N_STATE + N_STATE + p * N_STATE + p * p + p, ni
+    """Length of the scratch of :func:`_run_range` for ``p`` measurements."""
+    return workspace_size(N_STATE, p, N_STATE) + 2 * N_STATE * N_STATE + N_STATE + p * N_STATE + p * p + p
 
 
 @njit(cache=True)
-def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
+def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, out, buf):
     n = N_STATE
-    nf = workspace_size(n, p, n)[0]
-    ws = carve(buf, ibuf, n, p, n)
-    o = nf
+    ws = carve(buf, n, p, n)
+    o = workspace_size(n, p, n)
     A = buf[o:o + n * n].reshape((n, n))
     Bw = buf[o + n * n:o + 2 * n * n].reshape((n, n))
     o += 2 * n * n
@@ -142,21 +140,22 @@ def _run_parallel(X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
 LANES_MIN_BATCH = 8
 
 
-def chunks_and_scratch(N: int, p: int) -> tuple[int, int, int]:
-    """``(chunks, float length, int length)`` of the scratch of a batch of ``N`` (see :func:`step_kernel`)."""
-    nf, ni = scratch_size(p)
+def scratch_arrays(N: int, p: int, dtype) -> tuple:
+    """The scratch arrays that :func:`step_kernel`'s kernel for a batch of ``N`` takes last:
+    ``(buf,)`` (one vehicle at a time) or ``(buf, ibuf)`` (lane blocks), one row per thread chunk."""
     if N < LANES_MIN_BATCH:
-        return 1, nf, ni
-    return min(chunks_for(N), -(-N // lanes.LANES)), lanes.workspace_size(N_STATE, p), max(ni, 2 * N_STATE)
+        return (np.zeros((1, scratch_size(p)), dtype),)
+    chunks = min(chunks_for(N), -(-N // lanes.LANES))
+    return np.zeros((chunks, lanes.workspace_size(N_STATE, p)), dtype), np.zeros((chunks, 2 * N_STATE), np.int64)
 
 
 @njit(cache=True)
-def _step_one_by_one(X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
+def _step_one_by_one(X, S, Tb, Y, steer, prm, p, out, buf):
     """Check the inputs (returns :func:`_first_bad`'s code, nothing updated if not 0), then step
     every vehicle one at a time (batches below :data:`LANES_MIN_BATCH`)."""
     bad = _first_bad(Tb, Y, steer)
     if bad == 0:
-        _run_range(0, X.shape[0], X, S, Tb, Y, steer, prm, p, out, buf[0], ibuf[0])
+        _run_range(0, X.shape[0], X, S, Tb, Y, steer, prm, p, out, buf[0])
     return bad
 
 
@@ -203,10 +202,8 @@ class SquareRootEKF(BatchEstimator):
             raise ValueError(f"dtype must be float32 or float64, got {dtype!r}") from None
         if self.dtype not in (np.float32, np.float64):
             raise ValueError(f"dtype must be float32 or float64, got {dtype!r}")
-        chunks, nf, ni = chunks_and_scratch(self.num_vehicles, self.n_meas)
         self._step = step_kernel(self.num_vehicles)
-        self._buf = np.zeros((chunks, nf), self.dtype)
-        self._ibuf = np.zeros((chunks, ni), np.int64)
+        self._scratch = scratch_arrays(self.num_vehicles, self.n_meas, self.dtype)
         self.reset()
 
     def _set_prior(self, X: np.ndarray, std: np.ndarray, idx: np.ndarray) -> None:
@@ -255,7 +252,7 @@ class SquareRootEKF(BatchEstimator):
         """
         Tb, Y, d = self._inputs(brake_torque, y, steer, check_finite=False)
         out = np.empty((self.num_vehicles, outputs.width(self.n_meas)))
-        bad = self._step(self._X, self._S, Tb, Y, d, self._prm, self.n_meas, out, self._buf, self._ibuf)
+        bad = self._step(self._X, self._S, Tb, Y, d, self._prm, self.n_meas, out, *self._scratch)
         if bad:
             raise ValueError(f"{INPUT_NAMES[bad - 1]} contains NaN or infinite values")
         return outputs.as_dicts(out)
