@@ -276,14 +276,16 @@ def workspace_size(n, p, q):
 def carve(buf, n, p, q):
     """Scratch arrays of one step, ``(Mw, Ui, Wt, Lv, xp, L, res, v)``, as views of ``buf``
     (``v`` the reflector buffer of :func:`_reflect`)."""
-    shapes = ((n, q + n), (n, n), (n + 1, n + p), (p, p), (1, n), (n + p, n + q + p), (1, p), (1, n + q + p))
-    views = []
-    o = 0
-    for r, c in shapes:
-        views.append(buf[o:o + r * c].reshape((r, c)))
-        o += r * c
-    Mw, Ui, Wt, Lv, xp, L, res, v = views
-    return Mw, Ui, Wt, Lv, xp[0], L, res[0], v[0]
+    o0 = n * (q + n)  # ends of Mw, Ui, Wt, Lv, xp, L, res, v (no list: the views are made every step)
+    o1 = o0 + n * n
+    o2 = o1 + (n + 1) * (n + p)
+    o3 = o2 + p * p
+    o4 = o3 + n
+    o5 = o4 + (n + p) * (n + q + p)
+    o6 = o5 + p
+    o7 = o6 + n + q + p
+    return (buf[:o0].reshape((n, q + n)), buf[o0:o1].reshape((n, n)), buf[o1:o2].reshape((n + 1, n + p)),
+            buf[o2:o3].reshape((p, p)), buf[o3:o4], buf[o4:o5].reshape((n + p, n + q + p)), buf[o5:o6], buf[o6:o7])
 
 
 @njit(cache=True)
