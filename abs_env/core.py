@@ -183,28 +183,30 @@ class ABSCore:
             self._steer_prof[i] = [s.steer.initial, s.steer.angle, s.steer.start]
 
     # ------------------------------------------------------------------ reset
-    def _draw(self, rng: np.random.Generator) -> Scenario:
-        """The episode's scenario. A randomised curved start whose circle the car cannot hold
-        (:func:`abs_env.vehicle.trim.steady_turn` raises: on ice at high speed drag and rolling
-        resistance exceed what the tyres carry) is drawn again; a fixed scenario raises."""
+    def _draw(self, rng: np.random.Generator) -> tuple[Scenario, VehicleParams, tuple | None]:
+        """The episode's scenario, its vehicle parameters and, for a curved start, its steady turn
+        (:func:`abs_env.vehicle.trim.steady_turn`'s state and road-wheel angle; None when straight).
+        A randomised curved start whose circle the car cannot hold (``steady_turn`` raises: on ice
+        at high speed drag and rolling resistance exceed what the tyres carry) is drawn again; a
+        fixed scenario raises."""
+        redraw = isinstance(self.scenario, RandomScenario)
         for _ in range(MAX_DRAWS):
             s = self.scenario.sample(rng)
-            if s.turn_radius is None or not isinstance(self.scenario, RandomScenario):
-                return s
+            params = s.vehicle_params(self.base_params)
+            if s.turn_radius is None:
+                return s, params, None
             try:
-                steady_turn(s.vehicle_params(self.base_params), self.tire_name, s.speed, s.turn_radius,
-                            s.friction_map.base)
-                return s
+                return s, params, steady_turn(params, self.tire_name, s.speed, s.turn_radius, s.friction_map.base)
             except ValueError:
-                continue
+                if not redraw:
+                    raise
         raise ValueError(f"scenario {self.scenario.name!r}: {MAX_DRAWS} draws in a row had a steady circle "
                          "the tyres cannot hold")
 
     def reset(self, indices: np.ndarray, rngs: list[np.random.Generator]) -> None:
         """Start new episodes for `indices`, each drawing its scenario and noise from its own generator."""
         idx = np.asarray(indices, dtype=np.int64)
-        scen = [self._draw(rng) for rng in rngs]
-        params = [s.vehicle_params(self.base_params) for s in scen]
+        scen, params, turns = zip(*[self._draw(rng) for rng in rngs])
         speeds = np.array([s.speed for s in scen])
         headings = np.array([s.heading for s in scen])
         self.car.reset(speed=speeds, road=[s.friction_map for s in scen], heading=headings, params=params, indices=idx)
@@ -220,8 +222,8 @@ class ABSCore:
             self.scenarios[i] = s
             self._brake_max[i] = params[j].brake_max
             self._steer_hold[i] = np.nan
-            if s.turn_radius is not None:
-                state, hold = steady_turn(params[j], self.tire_name, s.speed, s.turn_radius, s.friction_map.base)
+            if turns[j] is not None:
+                state, hold = turns[j]
                 state = state.copy()
                 state[L.YAW] = s.heading
                 self.car.set_state(state[None, :], indices=[i])
