@@ -277,11 +277,11 @@ def _run(cls, hp, algo, env_kwargs, total, n_envs, seed, out, resume, eval_freq,
 
     from abs_env.sb3 import make_vec_env
 
-    label = env_kwargs.get("scenario", "straight_dry")
-    label = label if isinstance(label, str) and ":" not in label else "mix"
-    out = out if out else Path("runs") / f"train-{algo}-{label}-seed{seed}"
+    built = _env_kwargs(env_kwargs)  # a scenario mix as a ScenarioMix
+    label = built.get("scenario", "straight_dry")
+    out = out if out else Path("runs") / f"train-{algo}-{label if isinstance(label, str) else 'mix'}-seed{seed}"
     out.mkdir(parents=True, exist_ok=True)
-    venv = make_vec_env(num_envs=n_envs, seed=seed, **_env_kwargs(env_kwargs))
+    venv = make_vec_env(num_envs=n_envs, seed=seed, **built)
     norm = _normalize_kwargs(hp)
     last = _last_checkpoint(out / "checkpoints") if resume else None
     if resume and last is None:
@@ -310,11 +310,11 @@ def _run(cls, hp, algo, env_kwargs, total, n_envs, seed, out, resume, eval_freq,
             from agents.imitation import clone, collect
 
             scen = imitation["imitate_scenario"]
-            teacher_kwargs = _env_kwargs({**env_kwargs, "scenario": scen} if scen is not None else env_kwargs)
+            teacher_kwargs = _env_kwargs({**env_kwargs, "scenario": scen}) if scen is not None else built
             obs, actions = collect(imitate, imitate_steps, n_envs, seed, **teacher_kwargs)
             if imitation["retain_steps"]:
                 own = RLAgent.normalised(model, model.get_vec_normalize_env())
-                o2, a2 = collect(own, imitation["retain_steps"], n_envs, seed + 1, **_env_kwargs(env_kwargs))
+                o2, a2 = collect(own, imitation["retain_steps"], n_envs, seed + 1, **built)
                 obs, actions = np.concatenate([obs, o2]), np.concatenate([actions, a2])
             # from a trained policy: a gentler fit that keeps its observation statistics
             fit = dict(epochs=15, learning_rate=3e-4, update_stats=False) if init is not None else {}
