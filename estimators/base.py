@@ -14,6 +14,9 @@ from .params import EstimatorParams
 STD0_MOTION = np.array([1.0, 0.5, 0.05, 0.5, 0.5, 0.5, 0.5])
 
 INPUT_NAMES = ("brake_torque", "y", "steer")
+#: Per-vehicle shapes of the step inputs (same order).
+INPUT_SHAPES = ((4,), (7,), ())
+_F64 = np.dtype(np.float64)
 
 
 class BatchEstimator:
@@ -43,6 +46,7 @@ class BatchEstimator:
         self.num_vehicles = int(num_vehicles)
         self.n_meas = VARIANTS[variant]
         self._prm = self.params.packed(self.dt)
+        self._input_shapes = tuple((self.num_vehicles,) + shape for shape in INPUT_SHAPES)
 
     @property
     def force_std(self) -> np.ndarray:
@@ -100,8 +104,6 @@ class BatchEstimator:
     def _input(self, name: str, value, shape: tuple) -> np.ndarray:
         """``value`` as a C-contiguous float64 (N, *shape) array; the bare ``shape`` is broadcast."""
         full = (self.num_vehicles,) + shape
-        if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == full and value.flags.c_contiguous:
-            return value  # already in the kernels' form: no conversion (the common case in the environment)
         a = np.asarray(value, dtype=np.float64)
         if a.shape != full:
             if a.shape != shape:
@@ -110,9 +112,17 @@ class BatchEstimator:
         return np.ascontiguousarray(a)
 
     def _inputs(self, brake_torque, y, steer, check_finite: bool = True):
-        """Validated ``(Tb (N,4), y (N,7), steer (N,))``."""
-        arrays = (self._input("brake_torque", brake_torque, (4,)), self._input("y", y, (7,)),
-                  self._input("steer", steer, ()))  # fmt: skip
+        """Validated ``(Tb (N,4), y (N,7), steer (N,))``, C-contiguous float64.
+
+        Inputs already in that form are passed on as they are, checked in one expression (the
+        common case, every step: its cost is part of the step's).
+        """
+        arrays = (brake_torque, y, steer)
+        if not (type(brake_torque) is type(y) is type(steer) is np.ndarray
+                and brake_torque.dtype is y.dtype is steer.dtype is _F64
+                and (brake_torque.shape, y.shape, steer.shape) == self._input_shapes
+                and brake_torque.flags.c_contiguous and y.flags.c_contiguous and steer.flags.c_contiguous):  # fmt: skip
+            arrays = tuple(self._input(*a) for a in zip(INPUT_NAMES, arrays, INPUT_SHAPES))
         if check_finite:
             for name, a in zip(INPUT_NAMES, arrays):
                 if not np.all(np.isfinite(a)):

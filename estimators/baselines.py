@@ -72,7 +72,7 @@ class _FilterpyBaseline(BatchEstimator):
     def step(self, brake_torque, y, steer) -> dict:
         """Advance every vehicle by one period; arguments and result as :meth:`estimators.SquareRootEKF.step`."""
         Tb, Y, d = self._inputs(brake_torque, y, steer)
-        out = np.empty((self.num_vehicles, outputs.width(self.n_meas)))
+        res = outputs.empty(self.num_vehicles, self.n_meas)
         for v, f in enumerate(self._filters):
             x = self._x_of(f)
             A, b, Bw, C, Dv, yv = (m[0] for m in linear_model(x[None], Tb[v], Y[v], d[v], self.params, self.dt,
@@ -80,8 +80,8 @@ class _FilterpyBaseline(BatchEstimator):
             A0 = A.copy()
             A0[0, 1] = A0[1, 0] = 0.0
             xp, x1, P1, nis = self._filter_step(f, self._transition(A0, b), A0, Bw @ Bw.T, C, Dv @ Dv.T, yv)
-            _report(x1, upper_factor(P1), Y[v], d[v], self._prm, yv - C @ xp, nis, out[v])
-        return outputs.as_dicts(out)
+            _report(v, x1, upper_factor(P1), Y[v], d[v], self._prm, yv - C @ xp, nis, res)
+        return outputs.as_dicts(*res)
 
 
 class FilterpyEKF(_FilterpyBaseline):
@@ -201,12 +201,12 @@ class ReferenceVelocity(BatchEstimator):
         dw = np.where(has[:, None], (w - self._prev_w) / T, 0.0)
         dr = np.where(has, (r - self._prev_r) / T, 0.0)
         self._prev_w[:], self._prev_r[:], has[:] = w, r, True
-        out = np.full((self.num_vehicles, outputs.width(0)), np.nan)
-        X = out[:, outputs.X0:outputs.X0 + N_STATE]
-        X[:, 0], X[:, 1], X[:, 2], X[:, 3:7] = self._vx, 0.0, r, w
-        X[:, 7:11] = (Tb + p.Iw * dw) / p.Rw
+        scalars, vectors, innovation = outputs.empty(self.num_vehicles, 0)
+        scalars[outputs.STD_S:], vectors[outputs.STD_V:] = np.nan, np.nan  # no covariance: stds and NIS undefined
         L = p.Lf + p.Lr
-        X[:, 11] = (p.Lr * p.m * Y[:, 1] + p.Iz * dr) / (L * c)
-        X[:, 12] = (p.Lf * p.m * Y[:, 1] - p.Iz * dr) / L
-        out[:, outputs.SLIP0:outputs.SLIP0 + 4] = slip(self._vx, 0.0, r, w, d, p)
-        return outputs.as_dicts(out)
+        scalars[0], scalars[1], scalars[2] = self._vx, 0.0, r  # vx, vy, r
+        scalars[3] = (p.Lr * p.m * Y[:, 1] + p.Iz * dr) / (L * c)  # Fyf
+        scalars[4] = (p.Lf * p.m * Y[:, 1] - p.Iz * dr) / L  # Fyr
+        vectors[0], vectors[1] = w, (Tb + p.Iw * dw) / p.Rw  # omega, Fx
+        vectors[outputs.SLIP] = slip(self._vx, 0.0, r, w, d, p)
+        return outputs.as_dicts(scalars, vectors, innovation)

@@ -29,7 +29,7 @@ import types
 import numpy as np
 from numba.core.registry import CPUDispatcher
 
-from . import kinematics, linalg, model, srekf
+from . import kinematics, linalg, model, outputs, srekf
 from .params import EstimatorParams
 
 PAPER_FLOPS = 38_569
@@ -141,7 +141,7 @@ def _pure(modules) -> dict:
     return {k[1]: v for k, v in pure.items()}
 
 
-_KERNELS = _pure([kinematics, linalg, model, srekf])
+_KERNELS = _pure([kinematics, linalg, model, outputs, srekf])
 
 
 def _counting(a) -> np.ndarray:
@@ -189,10 +189,10 @@ def count_srekf_step(variant: str = "observable", params: EstimatorParams | None
     X, S, Tb, y, steer = _example(variant, params, dt)
     p = model.VARIANTS[variant]
     Xc, Sc = _counting(X), _counting(S)
-    out = np.empty((1, srekf.outputs.width(p)), object)
+    res = tuple(a.astype(object) for a in outputs.empty(1, p))
     Flop.reset()
     _KERNELS["_run_range"](0, 1, Xc, Sc, _counting(Tb), _counting(y), _counting(steer), params.packed(dt).tolist(),
-                           p, out, np.zeros(srekf.scratch_size(p), object))  # fmt: skip
+                           p, res, np.zeros(srekf.scratch_size(p), object))  # fmt: skip
     return _tally()
 
 

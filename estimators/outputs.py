@@ -1,43 +1,65 @@
 """Packing of estimator results into the public dictionaries (one place for all estimators).
 
-Every estimator writes one row per vehicle laid out as :data:`COLUMNS`; :func:`as_dicts`
-turns the (N, K) array into the estimate and std dictionaries without copying. Signs are
-the paper's, which are also the public ones (SPEC §2): ``Fx`` > 0 retarding, ``Fy`` > 0 to
-the left, slip > 0 braking.
+Every estimator writes its results into three arrays made by :func:`empty`, and
+:func:`as_dicts` turns them into the estimate and std dictionaries without copying:
+
+- ``scalars`` (:data:`N_SCALARS`, N): one row per scalar output, the rows :data:`SCALARS`;
+- ``vectors`` (:data:`N_VECTORS`, N, 4): one (N, 4) block per wheel output, the blocks :data:`VECTORS`;
+- ``innovation`` (N, p).
+
+Each dictionary value is then a contiguous view made by plain first-axis indexing, numpy's
+cheapest. Signs are the paper's, which are also the public ones (SPEC §2): ``Fx`` > 0
+retarding, ``Fy`` > 0 to the left, slip > 0 braking.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-#: Column layout: 13 states, 13 state stds, 4 slips, 4 slip stds, NIS, then the innovation.
-X0, SX0, SLIP0, SSLIP0, NIS = 0, 13, 26, 30, 34
-INNOV0 = 35
+#: Rows of ``scalars``: the scalar states, their standard deviations (same order), NIS.
+SCALARS = ("vx", "vy", "r", "Fyf", "Fyr", "std vx", "std vy", "std r", "std Fyf", "std Fyr", "nis")
+#: Blocks of ``vectors``: the wheel states and slip, then their standard deviations.
+VECTORS = ("omega", "Fx", "slip", "std omega", "std Fx", "std slip")
+N_SCALARS, N_VECTORS = len(SCALARS), len(VECTORS)
+#: Offset of a std row (block) from its estimate's; the NIS row; the slip block.
+STD_S, STD_V, NIS, SLIP = 5, 3, 10, 2
 
-_FIELDS = {"vx": (0, None), "vy": (1, None), "r": (2, None), "omega": (3, 7), "Fx": (7, 11), "Fyf": (11, None),
-           "Fyr": (12, None)}  # fmt: skip
-
-
-def _keys(first: int, slip: int) -> tuple:
-    """``(name, index)`` pairs of one dictionary, the indices prebuilt (they select whole columns)."""
-    pick = [(k, (slice(None), first + lo) if hi is None else (slice(None), slice(first + lo, first + hi)))
-            for k, (lo, hi) in _FIELDS.items()]  # fmt: skip
-    return tuple(pick) + (("slip", (slice(None), slice(slip, slip + 4))),)
-
-
-_EST, _STD = _keys(X0, SLIP0), _keys(SX0, SSLIP0)
-_NIS, _INNOV = (slice(None), NIS), (slice(None), slice(INNOV0, None))
+#: Where state i (order of :data:`estimators.model.STATE_NAMES`) goes: ``(is_vector, row or block, wheel)``.
+STATE_PLACES = ((0, 0, 0), (0, 1, 0), (0, 2, 0), (1, 0, 0), (1, 0, 1), (1, 0, 2), (1, 0, 3), (1, 1, 0), (1, 1, 1),
+                (1, 1, 2), (1, 1, 3), (0, 3, 0), (0, 4, 0))  # fmt: skip
 
 
-def width(p: int) -> int:
-    """Row width for ``p`` innovations."""
-    return INNOV0 + p
+def shapes(N: int, p: int) -> tuple:
+    """Shapes of ``(scalars, vectors, innovation)`` for ``N`` vehicles and ``p`` innovations."""
+    return (N_SCALARS, N), (N_VECTORS, N, 4), (N, p)
 
 
-def as_dicts(out: np.ndarray) -> dict:
-    """``{vx, vy, r, omega (N,4), Fx (N,4), Fyf, Fyr, slip (N,4), std: {...}, nis, innovation}``."""
-    est = {k: out[i] for k, i in _EST}
-    est["std"] = {k: out[i] for k, i in _STD}
-    est["nis"] = out[_NIS]
-    est["innovation"] = out[_INNOV]
-    return est
+def empty(N: int, p: int) -> tuple:
+    """Fresh ``(scalars, vectors, innovation)`` (float64, unset)."""
+    return tuple(np.empty(shape) for shape in shapes(N, p))
+
+
+@njit(cache=True)
+def put_state(v, i, value, std, scalars, vectors):
+    """Write state ``i`` of vehicle ``v`` and its standard deviation."""
+    is_vector, k, w = STATE_PLACES[i]
+    if is_vector:
+        vectors[k, v, w] = value
+        vectors[k + STD_V, v, w] = std
+    else:
+        scalars[k, v] = value
+        scalars[k + STD_S, v] = std
+
+
+def as_dicts(scalars: np.ndarray, vectors: np.ndarray, innovation: np.ndarray) -> dict:
+    """``{vx, vy, r, omega (N,4), Fx (N,4), Fyf, Fyr, slip (N,4), std: {...}, nis, innovation}``.
+
+    Written out rather than looped: the dictionary is made every step, and a loop over index
+    tables costs as much as the views.
+    """
+    s, w = scalars, vectors
+    return {"vx": s[0], "vy": s[1], "r": s[2], "omega": w[0], "Fx": w[1], "Fyf": s[3], "Fyr": s[4], "slip": w[2],
+            "std": {"vx": s[5], "vy": s[6], "r": s[7], "omega": w[3], "Fx": w[4], "Fyf": s[8], "Fyr": s[9],
+                    "slip": w[5]},
+            "nis": s[10], "innovation": innovation}  # fmt: skip

@@ -9,6 +9,7 @@ from . import lanes, outputs
 from .linalg import carve, chunks_for, step_one, workspace_size
 from .base import INPUT_NAMES, BatchEstimator
 from .model import N_STATE, build, build_nonzeros, constrain
+from .outputs import put_state
 from .params import IDX, EstimatorParams
 from .kinematics import slip_ratio, wheel_heading_speeds
 
@@ -38,15 +39,15 @@ def _first_bad(Tb, Y, steer):
 
 
 @njit(cache=True)
-def _report(X, S, ym, steer, prm, innovation, nis, out):
-    """Write the row of :mod:`estimators.outputs` for one vehicle after its update."""
+def _report(v, X, S, ym, steer, prm, innovation, nis, res):
+    """Write vehicle ``v``'s results into ``res``, the arrays of :func:`estimators.outputs.empty`, after its update."""
+    scalars, vectors, inn = res
     n = X.shape[0]
     for i in range(n):
-        out[outputs.X0 + i] = X[i]
         s2 = 0.0
         for j in range(i, n):
             s2 += S[i, j] * S[i, j]
-        out[outputs.SX0 + i] = np.sqrt(s2)
+        put_state(v, i, X[i], np.sqrt(s2), scalars, vectors)
     vc, c, s, kf = wheel_heading_speeds(X[0], X[1], X[2], steer, prm[_Lf], prm[_Lr], prm[_Tf], prm[_Tr])
     grads = ((c, s, kf - prm[_Tf] * c), (c, s, kf + prm[_Tf] * c), (1.0, 0.0, -prm[_Tr]), (1.0, 0.0, prm[_Tr]))
     for i in range(4):
@@ -58,11 +59,11 @@ def _report(X, S, ym, steer, prm, innovation, nis, out):
             for k in range(min(j, 2) + 1):
                 t += g[k] * S[k, j]
             var_vc += t * t
-        out[outputs.SLIP0 + i] = lam
-        out[outputs.SSLIP0 + i] = np.sqrt(dvc * dvc * var_vc + (drw * prm[_Rw] * prm[_sw]) ** 2)
-    out[outputs.NIS] = nis
+        vectors[outputs.SLIP, v, i] = lam
+        vectors[outputs.SLIP + outputs.STD_V, v, i] = np.sqrt(dvc * dvc * var_vc + (drw * prm[_Rw] * prm[_sw]) ** 2)
+    scalars[outputs.NIS, v] = nis
     for i in range(innovation.shape[0]):
-        out[outputs.INNOV0 + i] = innovation[i]
+        inn[v, i] = innovation[i]
 
 
 @njit(cache=True)
@@ -72,7 +73,8 @@ def scratch_size(p):
 
 
 @njit(cache=True)
-def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, out, buf):
+def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf):
+    """Step vehicles ``lo:hi`` one at a time; results into ``res`` (:func:`_report`)."""
     n = N_STATE
     ws = carve(buf, n, p, n)
     o = workspace_size(n, p, n)
@@ -88,16 +90,16 @@ def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, out, buf):
         build(X[v], Tb[v], Y[v], steer[v], prm, p, A, b, Bw, C, Dv, y)
         nis = step_one(0, X[v], S[v], A, b, Bw, C, Dv, y, X[v], S[v], ws)
         constrain(X[v], p)
-        _report(X[v], S[v], Y[v], steer[v], prm, ws[6], nis, out[v])
+        _report(v, X[v], S[v], Y[v], steer[v], prm, ws[6], nis, res)
 
 
 @njit(cache=True)
-def _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
+def _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf, ibuf):
     """:func:`_run_range` in blocks of :data:`estimators.lanes.LANES` vehicles (:func:`estimators.lanes.structured`)."""
     n = N_STATE
     model, scratch = lanes.carve(buf, n, p)
     x, Sl, A, b, bw, C, dv, y = model
-    res, nis = scratch[4], scratch[6]
+    innovation, nis = scratch[4], scratch[6]
     for v0 in range(lo, hi, lanes.LANES):
         w = min(lanes.LANES, hi - v0)
         A[..., :w] = 0.0
@@ -121,11 +123,11 @@ def _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
         for l in range(w):
             v = v0 + l
             constrain(X[v], p)
-            _report(X[v], S[v], Y[v], steer[v], prm, res[:, l], nis[l], out[v])
+            _report(v, X[v], S[v], Y[v], steer[v], prm, innovation[:, l], nis[l], res)
 
 
 @njit(cache=True, parallel=True)
-def _run_parallel(X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
+def _run_parallel(X, S, Tb, Y, steer, prm, p, res, buf, ibuf):
     """:func:`_run_lanes` over ``buf.shape[0]`` threads' chunks of whole lane blocks."""
     N = X.shape[0]
     chunks = buf.shape[0]
@@ -133,7 +135,7 @@ def _run_parallel(X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
     for c in prange(chunks):
         lo = min(N, c * blocks // chunks * lanes.LANES)
         hi = min(N, (c + 1) * blocks // chunks * lanes.LANES)
-        _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, out, buf[c], ibuf[c])
+        _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf[c], ibuf[c])
 
 
 #: Batches of at least this many vehicles are stepped in lane blocks, smaller ones one vehicle at a time.
@@ -150,23 +152,25 @@ def scratch_arrays(N: int, p: int, dtype) -> tuple:
 
 
 @njit(cache=True)
-def _step_one_by_one(X, S, Tb, Y, steer, prm, p, out, buf):
+def _step_one_by_one(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf):
     """Check the inputs (returns :func:`_first_bad`'s code, nothing updated if not 0), then step
-    every vehicle one at a time (batches below :data:`LANES_MIN_BATCH`)."""
+    every vehicle one at a time (batches below :data:`LANES_MIN_BATCH`); results into the
+    arrays of :func:`estimators.outputs.empty`, ``inn.shape[1]`` being the number of measurements."""
     bad = _first_bad(Tb, Y, steer)
     if bad == 0:
-        _run_range(0, X.shape[0], X, S, Tb, Y, steer, prm, p, out, buf[0])
+        _run_range(0, X.shape[0], X, S, Tb, Y, steer, prm, inn.shape[1], (scalars, vectors, inn), buf[0])
     return bad
 
 
 @njit(cache=True)
-def _step_in_lanes(X, S, Tb, Y, steer, prm, p, out, buf, ibuf):
+def _step_in_lanes(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, ibuf):
     """:func:`_step_one_by_one` in lane blocks, over ``buf.shape[0]`` threads' chunks (1: on this thread)."""
     bad = _first_bad(Tb, Y, steer)
+    p, res = inn.shape[1], (scalars, vectors, inn)
     if bad == 0 and buf.shape[0] == 1:
-        _run_lanes(0, X.shape[0], X, S, Tb, Y, steer, prm, p, out, buf[0], ibuf[0])
+        _run_lanes(0, X.shape[0], X, S, Tb, Y, steer, prm, p, res, buf[0], ibuf[0])
     elif bad == 0:
-        _run_parallel(X, S, Tb, Y, steer, prm, p, out, buf, ibuf)
+        _run_parallel(X, S, Tb, Y, steer, prm, p, res, buf, ibuf)
     return bad
 
 
@@ -203,8 +207,10 @@ class SquareRootEKF(BatchEstimator):
         if self.dtype not in (np.float32, np.float64):
             raise ValueError(f"dtype must be float32 or float64, got {dtype!r}")
         self._step = step_kernel(self.num_vehicles)
-        self._scratch = scratch_arrays(self.num_vehicles, self.n_meas, self.dtype)
         self.reset()
+        # the kernel's trailing arguments: state, factor, parameters, scratch (the arrays are updated in place)
+        self._state = (self._X, self._S, self._prm) + scratch_arrays(self.num_vehicles, self.n_meas, self.dtype)
+        self._out_shapes = outputs.shapes(self.num_vehicles, self.n_meas)
 
     def _set_prior(self, X: np.ndarray, std: np.ndarray, idx: np.ndarray) -> None:
         if not hasattr(self, "_X"):
@@ -250,9 +256,10 @@ class SquareRootEKF(BatchEstimator):
         Raises:
             ValueError: an input of wrong shape or not finite (nothing is updated then).
         """
-        Tb, Y, d = self._inputs(brake_torque, y, steer, check_finite=False)
-        out = np.empty((self.num_vehicles, outputs.width(self.n_meas)))
-        bad = self._step(self._X, self._S, Tb, Y, d, self._prm, self.n_meas, out, *self._scratch)
+        Tb, Y, d = self._inputs(brake_torque, y, steer, False)  # finiteness: checked by the kernel
+        shape_s, shape_v, shape_i = self._out_shapes  # the results, fresh every step (outputs.empty, unrolled)
+        scalars, vectors, innovation = np.empty(shape_s), np.empty(shape_v), np.empty(shape_i)
+        bad = self._step(Tb, Y, d, scalars, vectors, innovation, *self._state)
         if bad:
             raise ValueError(f"{INPUT_NAMES[bad - 1]} contains NaN or infinite values")
-        return outputs.as_dicts(out)
+        return outputs.as_dicts(scalars, vectors, innovation)

@@ -56,6 +56,34 @@ def test_baseline_interface(cls):
         est.step(np.zeros((3, 5)), np.zeros((3, 7)), np.zeros(3))
 
 
+@pytest.mark.filterwarnings("ignore::scipy.linalg.LinAlgWarning")
+@pytest.mark.parametrize("cls,N", [(E.SquareRootEKF, 3), (E.SquareRootEKF, 16), (E.FilterpyEKF, 3),
+                                   (E.ReferenceVelocity, 3)])  # fmt: skip
+def test_results_are_the_state_in_contiguous_arrays_of_their_own(cls, N):
+    """Every value of the result is C-contiguous and survives later steps; the SR-EKF's values are
+    its state (order of ``STATE_NAMES``) and the square roots of the diagonal of P."""
+    est = cls(num_vehicles=N)
+    est.reset(vx0=20.0 + np.arange(N), r0=0.05)
+    Tb, y = np.full((N, 4), 600.0), np.tile([-5.0, 1.0, 0.05, 58.0, 59.0, 57.0, 58.5], (N, 1))
+    first = est.step(Tb, y, np.full(N, 0.02))
+    kept = {k: (v.copy() if k != "std" else {s: a.copy() for s, a in v.items()}) for k, v in first.items()}
+    for key, value in list(first.items()) + [("std " + k, v) for k, v in first["std"].items()]:
+        assert key == "std" or value.flags.c_contiguous, key
+    if cls is E.SquareRootEKF:
+        x, std = est.x, np.sqrt(np.diagonal(est.P, axis1=1, axis2=2))
+        for key, cols in [("vx", 0), ("vy", 1), ("r", 2), ("omega", slice(3, 7)), ("Fx", slice(7, 11)),
+                          ("Fyf", 11), ("Fyr", 12)]:  # fmt: skip
+            np.testing.assert_allclose(first[key], x[:, cols], rtol=1e-12, err_msg=key)
+            np.testing.assert_allclose(first["std"][key], std[:, cols], rtol=1e-10, err_msg=key)
+    est.step(Tb * 2.0, y * 0.9, np.zeros(N))
+    for key, value in kept.items():
+        if key == "std":
+            for s in value:
+                np.testing.assert_array_equal(first["std"][s], value[s])
+        else:
+            np.testing.assert_array_equal(first[key], value)
+
+
 def test_reference_velocity_follows_fastest_wheel_with_limited_slope():
     est = E.ReferenceVelocity(num_vehicles=1)
     est.reset(vx0=20.0)
