@@ -141,7 +141,7 @@ def _pure(modules) -> dict:
     return {k[1]: v for k, v in pure.items()}
 
 
-_KERNELS = _pure([kinematics, linalg, model, outputs, srekf])
+_KERNELS = _pure([kinematics, linalg, model, srekf])
 
 
 def _counting(a) -> np.ndarray:

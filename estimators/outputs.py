@@ -15,7 +15,6 @@ retarding, ``Fy`` > 0 to the left, slip > 0 braking.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 #: Rows of ``scalars``: the scalar states, their standard deviations (same order), NIS.
 SCALARS = ("vx", "vy", "r", "Fyf", "Fyr", "std vx", "std vy", "std r", "std Fyf", "std Fyr", "nis")
@@ -24,10 +23,6 @@ VECTORS = ("omega", "Fx", "slip", "std omega", "std Fx", "std slip")
 N_SCALARS, N_VECTORS = len(SCALARS), len(VECTORS)
 #: Offset of a std row (block) from its estimate's; the NIS row; the slip block.
 STD_S, STD_V, NIS, SLIP = 5, 3, 10, 2
-
-#: Where state i (order of :data:`estimators.model.STATE_NAMES`) goes: ``(is_vector, row or block, wheel)``.
-STATE_PLACES = ((0, 0, 0), (0, 1, 0), (0, 2, 0), (1, 0, 0), (1, 0, 1), (1, 0, 2), (1, 0, 3), (1, 1, 0), (1, 1, 1),
-                (1, 1, 2), (1, 1, 3), (0, 3, 0), (0, 4, 0))  # fmt: skip
 
 
 def shapes(N: int, p: int) -> tuple:
@@ -38,18 +33,6 @@ def shapes(N: int, p: int) -> tuple:
 def empty(N: int, p: int) -> tuple:
     """Fresh ``(scalars, vectors, innovation)`` (float64, unset)."""
     return tuple(np.empty(shape) for shape in shapes(N, p))
-
-
-@njit(cache=True)
-def put_state(v, i, value, std, scalars, vectors):
-    """Write state ``i`` of vehicle ``v`` and its standard deviation."""
-    is_vector, k, w = STATE_PLACES[i]
-    if is_vector:
-        vectors[k, v, w] = value
-        vectors[k + STD_V, v, w] = std
-    else:
-        scalars[k, v] = value
-        scalars[k + STD_S, v] = std
 
 
 def as_dicts(scalars: np.ndarray, vectors: np.ndarray, innovation: np.ndarray) -> dict:

@@ -9,7 +9,6 @@ from . import lanes, outputs
 from .linalg import carve, chunks_for, step_one, workspace_size
 from .base import INPUT_NAMES, BatchEstimator
 from .model import N_STATE, build, build_nonzeros, constrain
-from .outputs import put_state
 from .params import IDX, EstimatorParams
 from .kinematics import slip_ratio, wheel_heading_speeds
 
@@ -39,15 +38,27 @@ def _first_bad(Tb, Y, steer):
 
 
 @njit(cache=True)
+def _row_norm(S, i):
+    """``|S[i, i:]|``: the standard deviation of state ``i`` when ``P = S Sᵀ``, ``S`` upper triangular."""
+    s2 = 0.0
+    for j in range(i, S.shape[1]):
+        s2 += S[i, j] * S[i, j]
+    return np.sqrt(s2)
+
+
+@njit(cache=True)
 def _report(v, X, S, ym, steer, prm, innovation, nis, res):
     """Write vehicle ``v``'s results into ``res``, the arrays of :func:`estimators.outputs.empty`, after its update."""
     scalars, vectors, inn = res
     n = X.shape[0]
-    for i in range(n):
-        s2 = 0.0
-        for j in range(i, n):
-            s2 += S[i, j] * S[i, j]
-        put_state(v, i, X[i], np.sqrt(s2), scalars, vectors)
+    for k, i in ((0, 0), (1, 1), (2, 2), (3, 11), (4, 12)):  # vx, vy, r, Fyf, Fyr: state i into row k
+        scalars[k, v] = X[i]
+        scalars[k + outputs.STD_S, v] = _row_norm(S, i)
+    for w in range(4):  # omega, Fx
+        vectors[0, v, w] = X[3 + w]
+        vectors[outputs.STD_V, v, w] = _row_norm(S, 3 + w)
+        vectors[1, v, w] = X[7 + w]
+        vectors[1 + outputs.STD_V, v, w] = _row_norm(S, 7 + w)
     vc, c, s, kf = wheel_heading_speeds(X[0], X[1], X[2], steer, prm[_Lf], prm[_Lr], prm[_Tf], prm[_Tr])
     grads = ((c, s, kf - prm[_Tf] * c), (c, s, kf + prm[_Tf] * c), (1.0, 0.0, -prm[_Tr]), (1.0, 0.0, prm[_Tr]))
     for i in range(4):
