@@ -262,7 +262,9 @@ class SquareRootEKF(BatchEstimator):
             [N] (> 0 retarding), ``Fyf, Fyr`` [N] (> 0 left), ``slip`` (N,4) (> 0 braking;
             from the estimated velocity and the measured wheel speeds), ``std`` (the same
             keys: standard deviations), ``nis`` (N,) and ``innovation`` (N, p), the
-            measurement residual against the prediction (pseudo-measurements last).
+            measurement residual against the prediction (pseudo-measurements last). The
+            values are C-contiguous views of this step's own result arrays: later steps do
+            not overwrite them.
 
         Raises:
             ValueError: an input of wrong shape or not finite (nothing is updated then).
