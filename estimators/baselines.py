@@ -207,6 +207,6 @@ class ReferenceVelocity(BatchEstimator):
         scalars[0], scalars[1], scalars[2] = self._vx, 0.0, r  # vx, vy, r
         scalars[3] = (p.Lr * p.m * Y[:, 1] + p.Iz * dr) / (L * c)  # Fyf
         scalars[4] = (p.Lf * p.m * Y[:, 1] - p.Iz * dr) / L  # Fyr
-        vectors[0], vectors[1] = w, (Tb + p.Iw * dw) / p.Rw  # omega, Fx
+        vectors[outputs.OMEGA], vectors[outputs.FX] = w, (Tb + p.Iw * dw) / p.Rw
         vectors[outputs.SLIP] = slip(self._vx, 0.0, r, w, d, p)
         return outputs.as_dicts(scalars, vectors, innovation)

@@ -21,8 +21,10 @@ SCALARS = ("vx", "vy", "r", "Fyf", "Fyr", "std vx", "std vy", "std r", "std Fyf"
 #: Blocks of ``vectors``: the wheel states and slip, then their standard deviations.
 VECTORS = ("omega", "Fx", "slip", "std omega", "std Fx", "std slip")
 N_SCALARS, N_VECTORS = len(SCALARS), len(VECTORS)
-#: Offset of a std row (block) from its estimate's; the NIS row; the slip block.
-STD_S, STD_V, NIS, SLIP = 5, 3, 10, 2
+#: Offset of a std row (block) from its estimate's; the NIS row; the omega, Fx and slip blocks.
+STD_S, STD_V = SCALARS.index("std vx"), VECTORS.index("std omega")
+NIS = SCALARS.index("nis")
+OMEGA, FX, SLIP = (VECTORS.index(k) for k in ("omega", "Fx", "slip"))
 
 
 def shapes(N: int, p: int) -> tuple:

@@ -54,11 +54,10 @@ def _report(v, X, S, ym, steer, prm, innovation, nis, res):
     for k, i in ((0, 0), (1, 1), (2, 2), (3, 11), (4, 12)):  # vx, vy, r, Fyf, Fyr: state i into row k
         scalars[k, v] = X[i]
         scalars[k + outputs.STD_S, v] = _row_norm(S, i)
-    for w in range(4):  # omega, Fx
-        vectors[0, v, w] = X[3 + w]
-        vectors[outputs.STD_V, v, w] = _row_norm(S, 3 + w)
-        vectors[1, v, w] = X[7 + w]
-        vectors[1 + outputs.STD_V, v, w] = _row_norm(S, 7 + w)
+    for w in range(4):  # omega (states 3-6), Fx (7-10)
+        for k, i in ((outputs.OMEGA, 3 + w), (outputs.FX, 7 + w)):
+            vectors[k, v, w] = X[i]
+            vectors[k + outputs.STD_V, v, w] = _row_norm(S, i)
     vc, c, s, kf = wheel_heading_speeds(X[0], X[1], X[2], steer, prm[_Lf], prm[_Lr], prm[_Tf], prm[_Tr])
     grads = ((c, s, kf - prm[_Tf] * c), (c, s, kf + prm[_Tf] * c), (1.0, 0.0, -prm[_Tr]), (1.0, 0.0, prm[_Tr]))
     for i in range(4):
