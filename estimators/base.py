@@ -19,6 +19,11 @@ INPUT_SHAPES = ((4,), (7,), ())
 _F64 = np.dtype(np.float64)
 
 
+def shape_error(name: str, shape: tuple, got: tuple) -> ValueError:
+    """The error for the step input ``name`` of shape ``got`` where ``shape`` is expected."""
+    return ValueError(f"{name} must have shape {shape}, got {got}")
+
+
 class BatchEstimator:
     """Base of the estimators: ``reset(...)`` then ``step(brake_torque, y, steer) -> dict``.
 
@@ -107,7 +112,7 @@ class BatchEstimator:
         a = np.asarray(value, dtype=np.float64)
         if a.shape != full:
             if a.shape != shape:
-                raise ValueError(f"{name} must have shape {full}, got {a.shape}")
+                raise shape_error(name, full, a.shape)
             a = np.broadcast_to(a, full).copy()
         return np.ascontiguousarray(a)
 

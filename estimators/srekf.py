@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numba import njit, prange
 
 from . import lanes, outputs
 from .linalg import carve, chunks_for, step_one, workspace_size
-from .base import INPUT_NAMES, BatchEstimator
-from .model import N_STATE, build, build_nonzeros, constrain
+from .base import INPUT_NAMES, BatchEstimator, shape_error
+from .model import N_MEAS, N_STATE, build, build_nonzeros, constrain
 from .params import IDX, EstimatorParams
 from .kinematics import slip_ratio, wheel_heading_speeds
 
@@ -26,14 +27,22 @@ def _finite(a):
 
 
 @njit(cache=True)
-def _first_bad(Tb, Y, steer):
-    """0 when all inputs are finite, else 1 (brake_torque), 2 (y) or 3 (steer)."""
-    if not _finite(Tb):
+def _check_inputs(Tb, Y, steer, N):
+    """0 when the inputs have the shapes of :data:`estimators.base.INPUT_SHAPES` for ``N`` vehicles
+    and are finite; else the input's index in :data:`estimators.base.INPUT_NAMES` plus 1 for a
+    wrong shape (checked first, for all three), plus 4 for a value that is not finite."""
+    if Tb.shape[0] != N or Tb.shape[1] != 4:
         return 1
-    if not _finite(Y):
+    if Y.shape[0] != N or Y.shape[1] != N_MEAS:
         return 2
-    if not _finite(steer):
+    if steer.shape[0] != N:
         return 3
+    if not _finite(Tb):
+        return 4
+    if not _finite(Y):
+        return 5
+    if not _finite(steer):
+        return 6
     return 0
 
 
@@ -163,10 +172,10 @@ def scratch_arrays(N: int, p: int, dtype) -> tuple:
 
 @njit(cache=True)
 def _step_one_by_one(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf):
-    """Check the inputs (returns :func:`_first_bad`'s code, nothing updated if not 0), then step
+    """Check the inputs (returns :func:`_check_inputs`'s code, nothing updated if not 0), then step
     every vehicle one at a time (batches below :data:`LANES_MIN_BATCH`); results into the
     arrays of :func:`estimators.outputs.empty`, ``inn.shape[1]`` being the number of measurements."""
-    bad = _first_bad(Tb, Y, steer)
+    bad = _check_inputs(Tb, Y, steer, X.shape[0])
     if bad == 0:
         _run_range(0, X.shape[0], X, S, Tb, Y, steer, prm, inn.shape[1], (scalars, vectors, inn), buf[0])
     return bad
@@ -175,7 +184,7 @@ def _step_one_by_one(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf):
 @njit(cache=True)
 def _step_in_lanes(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, ibuf):
     """:func:`_step_one_by_one` in lane blocks, over ``buf.shape[0]`` threads' chunks (1: on this thread)."""
-    bad = _first_bad(Tb, Y, steer)
+    bad = _check_inputs(Tb, Y, steer, X.shape[0])
     p, res = inn.shape[1], (scalars, vectors, inn)
     if bad == 0 and buf.shape[0] == 1:
         _run_lanes(0, X.shape[0], X, S, Tb, Y, steer, prm, p, res, buf[0], ibuf[0])
@@ -188,6 +197,17 @@ def step_kernel(N: int):
     """The compiled step for a batch of ``N`` (separate entry points, so that a small batch never
     compiles the lane kernels)."""
     return _step_one_by_one if N < LANES_MIN_BATCH else _step_in_lanes
+
+
+def compile_closed(kernel, args: tuple) -> None:
+    """Compile ``kernel`` for the types of ``args`` (or load it from the cache), then close it to
+    compilation at call time: a call with arguments of other types then raises ``TypeError``
+    instead of compiling a new version (:meth:`SquareRootEKF.step` converts the inputs then)."""
+    kernel.disable_compile(False)
+    try:
+        kernel.compile(tuple(numba.typeof(a) for a in args))
+    finally:
+        kernel.disable_compile(True)
 
 
 class SquareRootEKF(BatchEstimator):
@@ -221,6 +241,8 @@ class SquareRootEKF(BatchEstimator):
         # the kernel's trailing arguments: state, factor, parameters, scratch (the arrays are updated in place)
         self._state = (self._X, self._S, self._prm) + scratch_arrays(self.num_vehicles, self.n_meas, self.dtype)
         self._out_shapes = outputs.shapes(self.num_vehicles, self.n_meas)
+        inputs = tuple(np.zeros(shape) for shape in self._input_shapes)  # the form the kernel takes
+        compile_closed(self._step, inputs + outputs.empty(self.num_vehicles, self.n_meas) + self._state)
 
     def _set_prior(self, X: np.ndarray, std: np.ndarray, idx: np.ndarray) -> None:
         if not hasattr(self, "_X"):
@@ -268,10 +290,16 @@ class SquareRootEKF(BatchEstimator):
         Raises:
             ValueError: an input of wrong shape or not finite (nothing is updated then).
         """
-        Tb, Y, d = self._inputs(brake_torque, y, steer, False)  # finiteness: checked by the kernel
         shape_s, shape_v, shape_i = self._out_shapes  # the results, fresh every step (outputs.empty, unrolled)
         scalars, vectors, innovation = np.empty(shape_s), np.empty(shape_v), np.empty(shape_i)
-        bad = self._step(Tb, Y, d, scalars, vectors, innovation, *self._state)
+        try:  # C-contiguous float64 arrays of the right dimensions go in as they are: the kernel checks the rest
+            bad = self._step(brake_torque, y, steer, scalars, vectors, innovation, *self._state)
+        except TypeError:  # any other form (compile_closed): converted, or rejected, by _inputs
+            Tb, Y, d = self._inputs(brake_torque, y, steer, False)
+            bad = self._step(Tb, Y, d, scalars, vectors, innovation, *self._state)
         if bad:
-            raise ValueError(f"{INPUT_NAMES[bad - 1]} contains NaN or infinite values")
+            name = INPUT_NAMES[(bad - 1) % 3]
+            if bad <= 3:
+                raise shape_error(name, self._input_shapes[bad - 1], np.shape((brake_torque, y, steer)[bad - 1]))
+            raise ValueError(f"{name} contains NaN or infinite values")
         return outputs.as_dicts(scalars, vectors, innovation)

@@ -254,7 +254,8 @@ def test_bad_inputs_raise_value_error():
 
 
 def test_inputs_in_any_form_give_the_same_step():
-    """Lists, a broadcast row, non-contiguous views and float32 give what C-contiguous float64 arrays give."""
+    """Lists, a broadcast row, non-contiguous, read-only and Fortran-ordered views and float32 give
+    what C-contiguous float64 arrays give, without compiling another version of the step."""
     N = 3
     Tb = np.full((N, 4), 700.0)
     y = np.tile([-6.0, 0.5, 0.02, 57.0, 57.5, 56.5, 57.0], (N, 1))
@@ -262,13 +263,16 @@ def test_inputs_in_any_form_give_the_same_step():
     wide = np.zeros((N, 12))
     wide[:, :4], wide[:, 4:11], wide[:, 11] = Tb, y, steer
     forms = [(Tb, y, steer), (Tb.tolist(), y.tolist(), steer.tolist()), (Tb[0], y[0], np.float64(0.01)),
-             (wide[:, :4], wide[:, 4:11], wide[:, 11]), (Tb.astype(np.float32), y, steer)]  # fmt: skip
+             (wide[:, :4], wide[:, 4:11], wide[:, 11]), (Tb.astype(np.float32), y, steer),
+             (np.broadcast_to(Tb[0], (N, 4)), np.asfortranarray(y), steer)]  # fmt: skip
+    compiled = E.SquareRootEKF(num_vehicles=N)._step.signatures
     results = []
     for args in forms:
         est = E.SquareRootEKF(num_vehicles=N)
         est.reset(vx0=20.0)
         out = est.step(*args)
         results.append((est.x, out["vx"].copy()))
+    assert est._step.signatures == compiled
     for x, vx in results[1:]:
         np.testing.assert_array_equal(x, results[0][0])
         np.testing.assert_array_equal(vx, results[0][1])
