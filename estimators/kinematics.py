@@ -19,10 +19,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .jit import NO_REFCOUNT
 from .params import EstimatorParams
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def wheel_heading_speeds(vx, vy, r, steer, Lf, Lr, Tf, Tr):
     """``Vc`` (m/s) of the four wheels and the ``d Vc / d(vx, vy, r)`` factors: ``(Vc, c, s, kf)``.
 
@@ -37,7 +38,7 @@ def wheel_heading_speeds(vx, vy, r, steer, Lf, Lr, Tf, Tr):
     return vc, c, s, Lf * s
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def slip_ratio(vc, r_omega, v_min):
     """Regularised slip ``(Vc - Rω) / max(|Vc|, |Rω|, v_min)`` clipped to [-1, 1], with ``d/dVc`` and ``d/d(Rω)``."""
     d = max(abs(vc), abs(r_omega), v_min)

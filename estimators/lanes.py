@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .jit import NO_REFCOUNT
 from .linalg import _FAST
 
 #: Vehicles per block: enough for full vector registers, small enough for the block's
@@ -28,7 +29,7 @@ from .linalg import _FAST
 LANES = 64
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
 def _nonzero_columns(M, k, c0, c1, w, idx):
     """The columns ``c`` in ``[c0, c1)`` where ``M[k, c, :w]`` has a nonzero lane, into ``idx``; returns their count."""
     zero = M.dtype.type(0)
@@ -43,7 +44,7 @@ def _nonzero_columns(M, k, c0, c1, w, idx):
     return cnt
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
 def _reflect(M, k, piv, c0, c1, r0, r1, w, idx, V):
     """:func:`estimators.linalg._reflect` (sparse) in every lane; ``V`` (4, L) scratch.
 
@@ -89,7 +90,7 @@ def _reflect(M, k, piv, c0, c1, r0, r1, w, idx, V):
             M[k, c, l] = zero
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
 def _upper_inverse(M, c0, transposed, w, X):
     """:func:`estimators.linalg._upper_inverse` in every lane: ``X = U⁻¹`` (n, n, L).
 
@@ -117,7 +118,7 @@ def _upper_inverse(M, c0, transposed, w, X):
                 X[i, j, l] = -X[i, j, l] * X[i, i, l]
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
 def _predict(w, x, S, A, b, bw, Mw, xp, idx):
     """``Mw = [Bw, A S]`` and ``xp = A x + b``; ``S`` is read in its upper triangle."""
     zero = x.dtype.type(0)
@@ -146,7 +147,7 @@ def _predict(w, x, S, A, b, bw, Mw, xp, idx):
                 xp[i, l] += A[i, k, l] * x[k, l]
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
 def _information_rows(w, C, dv, y, xp, Ui, Wt, res, V):
     """``Wt = [[U⁻ᵀ, (Dv⁻¹ C)ᵀ], [0, (Dv⁻¹ res)ᵀ]]`` with the innovation ``res = y - C xp``."""
     zero = Wt.dtype.type(0)
@@ -176,7 +177,7 @@ def _information_rows(w, C, dv, y, xp, Ui, Wt, res, V):
             Wt[n, j, l] = zero
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
 def _finish(w, Wt, xp, x, S, nis):
     """From the triangularised ``Wt``: ``S = Ra⁻¹``, ``x = xp + S z1``, ``nis = |z2|²``."""
     n = x.shape[0]
@@ -197,7 +198,7 @@ def _finish(w, Wt, xp, x, S, nis):
             nis[l] += Wt[n, i, l] * Wt[n, i, l]
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
 def structured(w, model, scratch, idx):
     """One structured step of lanes ``[0, w)`` in place: ``x``, ``S`` become ``x[k+1]``, ``S[k+1]``.
 

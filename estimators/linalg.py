@@ -32,6 +32,8 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from .jit import NO_REFCOUNT
+
 FORMS: dict[str, int] = {"structured": 0, "literal": 1}
 
 #: Floating-point relaxations of the kernels: reassociation (vectorised dot products) and
@@ -39,7 +41,7 @@ FORMS: dict[str, int] = {"structured": 0, "literal": 1}
 _FAST = {"reassoc", "contract"}
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
 def _reflect(M, k, piv, c0, c1, r0, r1, trim, v):
     """Zero ``M[k, c0:c1]`` into ``M[k, piv]`` with one Householder reflector from the right.
 
@@ -87,7 +89,7 @@ def _reflect(M, k, piv, c0, c1, r0, r1, trim, v):
         src[c] = zero
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
 def _upper_inverse(U, n, X):
     """``X = U⁻¹`` for the upper triangle of ``U[:n, :n]`` (entries below it are not read).
 
@@ -111,7 +113,7 @@ def _upper_inverse(U, n, X):
             xi[j] = -xi[j] * d
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
 def _lower_solve_rows(L, m, X):
     """In place ``X ← (L⁻¹ Xᵀ)ᵀ``: every row of ``X[:, :m]`` is a right-hand side of the lower ``L``."""
     for r in range(X.shape[0]):
@@ -122,7 +124,7 @@ def _lower_solve_rows(L, m, X):
             X[r, i] = t / L[i, i]
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
 def _whiten(C, Dv, y, Wt, n, Lv, v):
     """Write ``(Dv⁻¹ [C, y])ᵀ`` into ``Wt[:, n:n+p]``; diagonal ``Dv`` is a scaling, else ``Dv`` is LQ-triangularised into ``Lv``."""
     one = Wt.dtype.type(1)
@@ -156,7 +158,7 @@ def _whiten(C, Dv, y, Wt, n, Lv, v):
     _lower_solve_rows(Lv, p, Wt[:, n:])
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
 def _finish(Wt, n, p, x1, S1):
     """From the triangularised ``Wt``: ``S1 = Ra⁻¹``, ``x1 = S1 z1``; returns ``NIS = |z2|²``."""
     _upper_inverse(Wt[:n, :n].T, n, S1)
@@ -171,7 +173,7 @@ def _finish(Wt, n, p, x1, S1):
     return nis
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
 def _structured(x, S, A, b, Bw, C, Dv, y, x1, S1, Mw, Ui, Wt, Lv, xp, res, v):
     """Structured two-QR step; ``x1``/``S1`` may alias ``x``/``S``. ``xp`` receives ``A x + b``.
 
@@ -221,7 +223,7 @@ def _structured(x, S, A, b, Bw, C, Dv, y, x1, S1, Mw, Ui, Wt, Lv, xp, res, v):
     return nis
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
 def _literal(x, S, A, b, Bw, C, Dv, y, x1, S1, L, Wt, v):
     """The paper's dense two-QR step; ``x1``/``S1`` may alias ``x``/``S``."""
     zero = L.dtype.type(0)
@@ -294,7 +296,7 @@ def workspace(n, p, q, dtype):
     return carve(np.zeros(workspace_size(n, p, q), dtype), n, p, q)
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
 def step_one(form, x, S, A, b, Bw, C, Dv, y, x1, S1, ws):
     """One step of the chosen form (0 structured, 1 literal) with workspace ``ws``; returns NIS."""
     Mw, Ui, Wt, Lv, xp, L, res, v = ws

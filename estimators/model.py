@@ -82,6 +82,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .jit import NO_REFCOUNT
 from .params import IDX, EstimatorParams
 from .kinematics import slip_ratio, wheel_heading_speeds
 
@@ -106,21 +107,21 @@ _lf, _lsat, _lsr = IDX["link_force_gain"], IDX["link_sat_gain"], IDX["link_sat_r
 _lat, _latg, _lats = IDX["link_lat_std"], IDX["link_lat_gain"], IDX["link_lat_slip_gain"]
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def force_std(prm, j):
     """Stationary std [N] of friction force ``j`` (0-3: Fx fl..rr, 4: Fyf, 5: Fyr)."""
     Fz = prm[_Fzf] if j < 2 or j == 4 else prm[_Fzr]
     return prm[_fstd] * prm[_mu] * (Fz if j < 4 else 2.0 * Fz)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def force_stds(prm, out):
     """Stationary std of the six friction forces [N] into ``out``."""
     for j in range(6):
         out[j] = force_std(prm, j)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
     """Fill ``A, b, Bw, C, Dv, y`` (zeroed here) of one vehicle for the step ``X[k] → X[k+1]``.
 
@@ -137,7 +138,7 @@ def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
     build_nonzeros(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw.reshape(-1)[::n + 1], C, Dv.reshape(-1)[::p + 1], y)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def build_nonzeros(X, Tb, y_meas, steer, prm, n_meas, A, b, bw, C, dv, y):
     """:func:`build` into ``A, b, C`` that are zero already (only their nonzero entries are written).
 
@@ -225,7 +226,7 @@ def build_nonzeros(X, Tb, y_meas, steer, prm, n_meas, A, b, bw, C, dv, y):
         y[row] = Ca * steer if j == 0 else 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def constrain(X, n_meas):
     """Project the updated estimate onto ``vx >= 0`` (observable variant; module docstring)."""
     if n_meas != N_MEAS and X[0] < 0.0:

@@ -7,6 +7,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import lanes, outputs
+from .jit import NO_REFCOUNT
 from .linalg import carve, chunks_for, step_one, workspace_size
 from .base import INPUT_NAMES, BatchEstimator, shape_error
 from .model import N_MEAS, N_STATE, build, build_nonzeros, constrain
@@ -46,7 +47,7 @@ def _check_inputs(Tb, Y, steer, N):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _row_norm(S, i):
     """``|S[i, i:]|``: the standard deviation of state ``i`` when ``P = S Sᵀ``, ``S`` upper triangular."""
     s2 = 0.0
@@ -55,7 +56,7 @@ def _row_norm(S, i):
     return np.sqrt(s2)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _report(v, X, S, ym, steer, prm, innovation, nis, res):
     """Write vehicle ``v``'s results into ``res``, the arrays of :func:`estimators.outputs.empty`, after its update."""
     scalars, vectors, inn = res
