@@ -178,7 +178,7 @@ def count_sqrt_step(form: str, variant: str = "paper", params: EstimatorParams |
     n, p, q = 13, yv.shape[0], Bw.shape[1]
     ws = _KERNELS["workspace"](n, p, q, object)
     Flop.reset()
-    _KERNELS["step_one"](linalg.FORMS[form], _counting(X[0]), _counting(S[0]), A, b, Bw, C, Dv, yv,
+    _KERNELS["step_one"](linalg.FORMS[form], n, _counting(X[0]), _counting(S[0]), A, b, Bw, C, Dv, yv,
                          np.empty(n, object), np.empty((n, n), object), ws)  # fmt: skip
     return _tally()
 

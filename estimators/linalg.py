@@ -174,8 +174,8 @@ def _finish(Wt, n, p, x1, S1):
 
 
 @njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
-def _structured(x, S, A, b, Bw, C, Dv, y, x1, S1, Mw, Ui, Wt, Lv, xp, res, v):
-    """Structured two-QR step; ``x1``/``S1`` may alias ``x``/``S``. ``xp`` receives ``A x + b``.
+def _structured(n, x, S, A, b, Bw, C, Dv, y, x1, S1, Mw, Ui, Wt, Lv, xp, res, v):
+    """Structured two-QR step for ``n`` states; ``x1``/``S1`` may alias ``x``/``S``. ``xp`` receives ``A x + b``.
 
     The information update is solved for the correction ``x1 - xp`` (prior information
     vector zero, right-hand side the innovation ``y - C xp``): the same least-squares
@@ -184,7 +184,6 @@ def _structured(x, S, A, b, Bw, C, Dv, y, x1, S1, Mw, Ui, Wt, Lv, xp, res, v):
     Exact zeros of ``A`` and at the ends of the reflected rows are skipped (no effect on the result).
     """
     zero = x.dtype.type(0)
-    n = x.shape[0]
     q = Bw.shape[1]
     p = y.shape[0]
     for i in range(n):
@@ -224,11 +223,10 @@ def _structured(x, S, A, b, Bw, C, Dv, y, x1, S1, Mw, Ui, Wt, Lv, xp, res, v):
 
 
 @njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
-def _literal(x, S, A, b, Bw, C, Dv, y, x1, S1, L, Wt, v):
-    """The paper's dense two-QR step; ``x1``/``S1`` may alias ``x``/``S``."""
+def _literal(n, x, S, A, b, Bw, C, Dv, y, x1, S1, L, Wt, v):
+    """The paper's dense two-QR step for ``n`` states; ``x1``/``S1`` may alias ``x``/``S``."""
     zero = L.dtype.type(0)
     one = L.dtype.type(1)
-    n = x.shape[0]
     q = Bw.shape[1]
     p = y.shape[0]
     m = n + p
@@ -297,19 +295,23 @@ def workspace(n, p, q, dtype):
 
 
 @njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
-def step_one(form, x, S, A, b, Bw, C, Dv, y, x1, S1, ws):
-    """One step of the chosen form (0 structured, 1 literal) with workspace ``ws``; returns NIS."""
+def step_one(form, n, x, S, A, b, Bw, C, Dv, y, x1, S1, ws):
+    """One step of the chosen form (0 structured, 1 literal) with workspace ``ws``; returns NIS.
+
+    ``n`` is the state dimension, ``x.shape[0]``. A caller that passes a compile-time constant
+    gets kernels compiled for that size, in which the compiler can unroll the loops over the state.
+    """
     Mw, Ui, Wt, Lv, xp, L, res, v = ws
     if form == 0:
-        return _structured(x, S, A, b, Bw, C, Dv, y, x1, S1, Mw, Ui, Wt, Lv, xp, res, v)
-    return _literal(x, S, A, b, Bw, C, Dv, y, x1, S1, L, Wt, v)
+        return _structured(n, x, S, A, b, Bw, C, Dv, y, x1, S1, Mw, Ui, Wt, Lv, xp, res, v)
+    return _literal(n, x, S, A, b, Bw, C, Dv, y, x1, S1, L, Wt, v)
 
 
 @njit(cache=True, fastmath=_FAST)
 def _batch_range(lo, hi, form, X, S, A, b, Bw, C, Dv, Y, X1, S1, nis):
     ws = workspace(X.shape[1], Y.shape[1], Bw.shape[2], X.dtype)
     for v in range(lo, hi):
-        nis[v] = step_one(form, X[v], S[v], A[v], b[v], Bw[v], C[v], Dv[v], Y[v], X1[v], S1[v], ws)
+        nis[v] = step_one(form, X.shape[1], X[v], S[v], A[v], b[v], Bw[v], C[v], Dv[v], Y[v], X1[v], S1[v], ws)
 
 
 @njit(cache=True, parallel=True, fastmath=_FAST)

@@ -108,7 +108,7 @@ def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf):
     y = buf[o + p * p:o + p * p + p]
     for v in range(lo, hi):
         build(X[v], Tb[v], Y[v], steer[v], prm, p, A, b, Bw, C, Dv, y)
-        nis = step_one(0, X[v], S[v], A, b, Bw, C, Dv, y, X[v], S[v], ws)
+        nis = step_one(0, N_STATE, X[v], S[v], A, b, Bw, C, Dv, y, X[v], S[v], ws)
         constrain(X[v], p)
         _report(v, X[v], S[v], Y[v], steer[v], prm, ws[6], nis, res)
 

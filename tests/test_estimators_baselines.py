@@ -114,7 +114,7 @@ def test_flop_counter_runs_the_compiled_code_path():
             rng.standard_normal(n), np.eye(n) * 0.1, rng.standard_normal((p, n)), np.eye(p), rng.standard_normal(p)]
     for form, code in flops.linalg.FORMS.items():
         x1, S1 = np.empty(n), np.empty((n, n))
-        nis = flops._KERNELS["step_one"](code, *[a.copy() for a in args], x1, S1, flops._KERNELS["workspace"](n, p, n, np.float64))
+        nis = flops._KERNELS["step_one"](code, n, *[a.copy() for a in args], x1, S1, flops._KERNELS["workspace"](n, p, n, np.float64))
         ref = E.sqrt_step(*args, form=form)
         np.testing.assert_allclose(x1, ref[0], rtol=1e-12, atol=1e-12)
         assert nis == pytest.approx(ref[2], rel=1e-12)
