@@ -272,10 +272,11 @@ def workspace_size(n, p, q):
     return n * (q + n) + n * n + (n + 1) * (n + p) + p * p + n + (n + p) * (n + q + p) + p + (n + q + p)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def carve(buf, n, p, q):
     """Scratch arrays of one step, ``(Mw, Ui, Wt, Lv, xp, L, res, v)``, as views of ``buf``
-    (``v`` the reflector buffer of :func:`_reflect`)."""
+    (``v`` the reflector buffer of :func:`_reflect`). Inlined, so that a caller compiled with
+    :data:`estimators.jit.NO_REFCOUNT` makes the views without counting them."""
     o0 = n * (q + n)  # ends of Mw, Ui, Wt, Lv, xp, L, res, v (no list: the views are made every step)
     o1 = o0 + n * n
     o2 = o1 + (n + 1) * (n + p)

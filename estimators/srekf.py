@@ -92,7 +92,7 @@ def scratch_size(p):
     return workspace_size(N_STATE, p, N_STATE) + 2 * N_STATE * N_STATE + N_STATE + p * N_STATE + p * p + p
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf):
     """Step vehicles ``lo:hi`` one at a time; results into ``res`` (:func:`_report`)."""
     n = N_STATE
