@@ -41,7 +41,7 @@ FORMS: dict[str, int] = {"structured": 0, "literal": 1}
 _FAST = {"reassoc", "contract"}
 
 
-@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
+@njit(cache=True, fastmath=_FAST, inline="always", **NO_REFCOUNT)
 def _reflect(M, k, piv, c0, c1, r0, r1, trim, v):
     """Zero ``M[k, c0:c1]`` into ``M[k, piv]`` with one Householder reflector from the right.
 
