@@ -226,18 +226,29 @@ def workspace_size(n, p):
     return LANES * (3 * n * n + p * n + 2 * n * n + (n + 1) * (n + p) + 4 * n + 3 * p + 5)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def carve(buf, n, p):
-    """``(model, scratch)`` of :func:`structured` as views of the flat ``buf`` (C-contiguous)."""
-    mats = []
-    o = 0
-    for r, c in ((n, n), (n, n), (p, n), (n, 2 * n), (n, n), (n + 1, n + p)):
-        mats.append(buf[o:o + r * c * LANES].reshape((r, c, LANES)))
-        o += r * c * LANES
-    vecs = []
-    for r in (n, n, n, p, p, n, p, 4, 1):
-        vecs.append(buf[o:o + r * LANES].reshape((r, LANES)))
-        o += r * LANES
-    S, A, C, Mw, Ui, Wt = mats
-    x, b, bw, dv, y, xp, res, V, nis = vecs
-    return (x, S, A, b, bw, C, dv, y), (Mw, Ui, Wt, xp, res, V, nis[0])
+    """``(model, scratch)`` of :func:`structured` as views of the flat ``buf`` (C-contiguous).
+    Inlined, like :func:`estimators.linalg.carve`: no list, and no array returned by a call."""
+    L = LANES
+    o0 = n * n * L  # ends of S, A, C, Mw, Ui, Wt (lanes last), then of x, b, bw, dv, y, xp, res, V, nis
+    o1 = o0 + n * n * L
+    o2 = o1 + p * n * L
+    o3 = o2 + 2 * n * n * L
+    o4 = o3 + n * n * L
+    o5 = o4 + (n + 1) * (n + p) * L
+    S, A, C = buf[:o0].reshape((n, n, L)), buf[o0:o1].reshape((n, n, L)), buf[o1:o2].reshape((p, n, L))
+    Mw, Ui = buf[o2:o3].reshape((n, 2 * n, L)), buf[o3:o4].reshape((n, n, L))
+    Wt = buf[o4:o5].reshape((n + 1, n + p, L))
+    o6 = o5 + n * L
+    o7 = o6 + n * L
+    o8 = o7 + n * L
+    o9 = o8 + p * L
+    o10 = o9 + p * L
+    o11 = o10 + n * L
+    o12 = o11 + p * L
+    o13 = o12 + 4 * L
+    x, b, bw = buf[o5:o6].reshape((n, L)), buf[o6:o7].reshape((n, L)), buf[o7:o8].reshape((n, L))
+    dv, y, xp = buf[o8:o9].reshape((p, L)), buf[o9:o10].reshape((p, L)), buf[o10:o11].reshape((n, L))
+    res, V, nis = buf[o11:o12].reshape((p, L)), buf[o12:o13].reshape((4, L)), buf[o13:o13 + L]
+    return (x, S, A, b, bw, C, dv, y), (Mw, Ui, Wt, xp, res, V, nis)

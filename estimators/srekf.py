@@ -113,7 +113,7 @@ def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf):
         _report(v, X[v], S[v], Y[v], steer[v], prm, ws[6], nis, res)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf, ibuf):
     """:func:`_run_range` in blocks of :data:`estimators.lanes.LANES` vehicles (:func:`estimators.lanes.structured`)."""
     n = N_STATE
