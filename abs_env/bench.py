@@ -138,6 +138,8 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="abs-env bench", description="Performance benchmarks (medians).")
     parser.add_argument("target", choices=TARGETS, nargs="?", default="plant")
     parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--split", action="store_true",
+                        help="estimator: also time the parts of a one-vehicle step (fastest of 25 blocks)")
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error("--repeats must be >= 1")
@@ -147,6 +149,9 @@ def main(argv: list[str] | None = None) -> None:
         from estimators import bench as estimator_bench
 
         print(estimator_bench.markdown(estimator_bench.run(repeats=args.repeats)))
+        if args.split:
+            print()
+            print(estimator_bench.split_markdown(estimator_bench.split()))
     elif args.target == "env":
         print(format_env(bench_env(repeats=args.repeats)))
     elif args.target == "rl":

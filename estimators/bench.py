@@ -11,8 +11,9 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from numba import njit
 
-from . import flops
+from . import flops, outputs
 from .baselines import FilterpyEKF, FilterpyUKF, ReferenceVelocity
 from .srekf import SquareRootEKF
 
@@ -56,6 +57,46 @@ def run(repeats: int = 7, variant: str = "observable") -> list[dict]:
                      "us_per_vehicle_step": _median_us(est, N, steps, repeats), "flops": counted[cls.__name__],
                      "target_us": TARGETS.get((cls.__name__, N))})  # fmt: skip
     return rows
+
+
+@njit(cache=True)
+def _no_op(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf):
+    """Takes the one-vehicle kernel's arguments and does nothing: the cost of the call itself."""
+    return 0
+
+
+def split(repeats: int = 25, steps: int = 2000) -> list[dict]:
+    """Where a one-vehicle float64 step goes: its parts timed alone, in the same rounds; each
+    figure is the fastest of ``repeats`` blocks of ``steps`` calls, in µs per call."""
+    est = SquareRootEKF()
+    Tb, y, d = _inputs(1)
+    est.reset(vx0=20.0)
+    results = outputs.empty(1, est.n_meas)
+    kernel, state, (shape_s, shape_v, shape_i) = est._step, est._state, est._out_shapes
+    parts = {
+        "step(), in all": lambda: est.step(Tb, y, d),
+        "the compiled step, results preallocated": lambda: kernel(Tb, y, d, *results, *state),
+        "– of which calling a compiled no-op with the same 10 arrays": lambda: _no_op(Tb, y, d, *results, *state),
+        "the 19 result views in their two dictionaries": lambda: outputs.as_dicts(*results),
+        "the three result arrays": lambda: (np.empty(shape_s), np.empty(shape_v), np.empty(shape_i)),
+    }
+    best = {}
+    for name, f in parts.items():
+        f()
+        best[name] = np.inf
+    for _ in range(repeats):
+        for name, f in parts.items():
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                f()
+            best[name] = min(best[name], (time.perf_counter() - t0) / steps * 1e6)
+    return [{"part": name, "us": us} for name, us in best.items()]
+
+
+def split_markdown(rows: list[dict]) -> str:
+    """The table of :func:`split` as Markdown."""
+    lines = ["| one vehicle, float64: part | µs (fastest block) |", "|---|---:|"]
+    return "\n".join(lines + [f"| {r['part']} | {r['us']:.2f} |" for r in rows])
 
 
 def markdown(rows: list[dict]) -> str:

@@ -127,3 +127,6 @@ def test_bench_runs_and_prints_a_table():
     assert all(r["us_per_vehicle_step"] > 0 for r in rows)
     table = bench.markdown(rows)
     assert table.count("\n") == len(rows) + 1 and "≤ 15" in table and "≤ 3" in table
+    parts = bench.split(repeats=1, steps=3)
+    assert len(parts) == 5 and all(0 < r["us"] < np.inf for r in parts)
+    assert bench.split_markdown(parts).count("\n") == len(parts) + 1
