@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .model import N_STATE, VARIANTS, force_stds
+from .model import N_MEAS, N_STATE, VARIANTS, force_stds
 from .params import EstimatorParams
 
 #: Default initial standard deviations of vx, vy [m/s], r [rad/s] and the wheel spins [rad/s];
@@ -15,8 +15,7 @@ STD0_MOTION = np.array([1.0, 0.5, 0.05, 0.5, 0.5, 0.5, 0.5])
 
 INPUT_NAMES = ("brake_torque", "y", "steer")
 #: Per-vehicle shapes of the step inputs (same order).
-INPUT_SHAPES = ((4,), (7,), ())
-_F64 = np.dtype(np.float64)
+INPUT_SHAPES = ((4,), (N_MEAS,), ())
 
 
 def shape_error(name: str, shape: tuple, got: tuple) -> ValueError:
@@ -117,17 +116,9 @@ class BatchEstimator:
         return np.ascontiguousarray(a)
 
     def _inputs(self, brake_torque, y, steer, check_finite: bool = True):
-        """Validated ``(Tb (N,4), y (N,7), steer (N,))``, C-contiguous float64.
-
-        Inputs already in that form are passed on as they are, checked in one expression (the
-        common case, every step: its cost is part of the step's).
-        """
-        arrays = (brake_torque, y, steer)
-        if not (type(brake_torque) is type(y) is type(steer) is np.ndarray
-                and brake_torque.dtype is y.dtype is steer.dtype is _F64
-                and (brake_torque.shape, y.shape, steer.shape) == self._input_shapes
-                and brake_torque.flags.c_contiguous and y.flags.c_contiguous and steer.flags.c_contiguous):  # fmt: skip
-            arrays = tuple(self._input(*a) for a in zip(INPUT_NAMES, arrays, INPUT_SHAPES))
+        """Validated ``(Tb (N,4), y (N,7), steer (N,))``, C-contiguous float64 (arrays already in
+        that form are passed on as they are)."""
+        arrays = tuple(self._input(*a) for a in zip(INPUT_NAMES, (brake_torque, y, steer), INPUT_SHAPES))
         if check_finite:
             for name, a in zip(INPUT_NAMES, arrays):
                 if not np.all(np.isfinite(a)):
