@@ -14,6 +14,7 @@ import numpy as np
 from numba import njit
 
 from . import flops, outputs
+from .jit import NO_REFCOUNT
 from .baselines import FilterpyEKF, FilterpyUKF, ReferenceVelocity
 from .srekf import SquareRootEKF
 
@@ -59,7 +60,7 @@ def run(repeats: int = 7, variant: str = "observable") -> list[dict]:
     return rows
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _no_op(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf):
     """Takes the one-vehicle kernel's arguments and does nothing: the cost of the call itself."""
     return 0

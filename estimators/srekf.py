@@ -18,16 +18,16 @@ _Lf, _Lr, _Tf, _Tr, _Rw = IDX["Lf"], IDX["Lr"], IDX["Tf"], IDX["Tr"], IDX["Rw"]
 _vmin, _sw = IDX["slip_v_min"], IDX["sigma_omega"]
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _finite(a):
-    """Whether every entry of the C-contiguous ``a`` is finite (a loop: no temporary array)."""
-    for v in a.ravel():
+    """Whether every entry of the C-contiguous ``a`` is finite (a loop over a flat view: no temporary array)."""
+    for v in a.reshape(a.size):
         if not np.isfinite(v):
             return False
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _check_inputs(Tb, Y, steer, N):
     """0 when the inputs have the shapes of :data:`estimators.base.INPUT_SHAPES` for ``N`` vehicles
     and are finite; else the input's index in :data:`estimators.base.INPUT_NAMES` plus 1 for a
@@ -171,7 +171,7 @@ def scratch_arrays(N: int, p: int, dtype) -> tuple:
     return np.zeros((chunks, lanes.workspace_size(N_STATE, p)), dtype), np.zeros((chunks, 2 * N_STATE), np.int64)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _step_one_by_one(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf):
     """Check the inputs (returns :func:`_check_inputs`'s code, nothing updated if not 0), then step
     every vehicle one at a time (batches below :data:`LANES_MIN_BATCH`); results into the
@@ -182,7 +182,7 @@ def _step_one_by_one(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf):
     return bad
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _step_in_lanes(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, ibuf):
     """:func:`_step_one_by_one` in lane blocks, over ``buf.shape[0]`` threads' chunks (1: on this thread)."""
     bad = _check_inputs(Tb, Y, steer, X.shape[0])
