@@ -140,8 +140,10 @@ def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
 
 @njit(cache=True, **NO_REFCOUNT)
 def build_nonzeros(X, Tb, y_meas, steer, prm, n_meas, A, b, bw, C, dv, y):
-    """:func:`build` into ``A, b, C`` that are zero already (only their nonzero entries are written).
+    """:func:`build` into ``A, b, C`` whose other entries are zero already.
 
+    Every entry that the model can make nonzero is written on every call (a held wheel's zeros
+    included), so that a caller may keep the arrays from one step to the next and zero them once.
     ``Bw`` and ``Dv`` are diagonal: their diagonals ``bw`` (13) and ``dv`` (n_meas) are written whole.
     """
     T, m, Iz, Iw, Rw = prm[_dt], prm[_m], prm[_Iz], prm[_Iw], prm[_Rw]
@@ -162,11 +164,10 @@ def build_nonzeros(X, Tb, y_meas, steer, prm, n_meas, A, b, bw, C, dv, y):
         C[0, 7 + j] = fx_vx[j]
         C[1, 7 + j] = fx_vy[j]
     for i in range(4):
-        if X[3 + i] + T * (Rw * X[7 + i] - Tb[i]) / Iw < 0.0:  # held wheel (module docstring)
-            A[3 + i, 3 + i] = 0.0
-        else:
-            A[3 + i, 7 + i] = T * Rw / Iw
-            b[3 + i] = -T * Tb[i] / Iw
+        held = X[3 + i] + T * (Rw * X[7 + i] - Tb[i]) / Iw < 0.0  # (module docstring)
+        A[3 + i, 3 + i] = 0.0 if held else 1.0
+        A[3 + i, 7 + i] = 0.0 if held else T * Rw / Iw
+        b[3 + i] = 0.0 if held else -T * Tb[i] / Iw
     sq = np.sqrt(T)
     bw[0] = prm[_qa] * sq
     bw[1] = prm[_qa] * sq

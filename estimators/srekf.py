@@ -10,7 +10,7 @@ from . import lanes, outputs
 from .jit import NO_REFCOUNT
 from .linalg import carve, chunks_for, step_one, workspace_size
 from .base import INPUT_NAMES, BatchEstimator, shape_error
-from .model import N_MEAS, N_STATE, build, build_nonzeros, constrain
+from .model import N_MEAS, N_STATE, build_nonzeros, constrain
 from .params import IDX, EstimatorParams
 from .kinematics import slip_ratio, wheel_heading_speeds
 
@@ -94,20 +94,25 @@ def scratch_size(p):
 
 @njit(cache=True, **NO_REFCOUNT)
 def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf):
-    """Step vehicles ``lo:hi`` one at a time; results into ``res`` (:func:`_report`)."""
+    """Step vehicles ``lo:hi`` one at a time; results into ``res`` (:func:`_report`).
+
+    The model matrices live in ``buf`` (zeros where the model has none, as
+    :func:`scratch_arrays` makes it), and :func:`estimators.model.build_nonzeros` rewrites
+    their nonzeros every step; ``Bw`` and ``Dv`` are diagonal and written through strided views.
+    """
     n = N_STATE
     ws = carve(buf, n, p, n)
     o = workspace_size(n, p, n)
     A = buf[o:o + n * n].reshape((n, n))
-    Bw = buf[o + n * n:o + 2 * n * n].reshape((n, n))
+    Bw, bw = buf[o + n * n:o + 2 * n * n].reshape((n, n)), buf[o + n * n:o + 2 * n * n:n + 1]
     o += 2 * n * n
     b = buf[o:o + n]
     C = buf[o + n:o + n + p * n].reshape((p, n))
     o += n + p * n
-    Dv = buf[o:o + p * p].reshape((p, p))
+    Dv, dv = buf[o:o + p * p].reshape((p, p)), buf[o:o + p * p:p + 1]
     y = buf[o + p * p:o + p * p + p]
     for v in range(lo, hi):
-        build(X[v], Tb[v], Y[v], steer[v], prm, p, A, b, Bw, C, Dv, y)
+        build_nonzeros(X[v], Tb[v], Y[v], steer[v], prm, p, A, b, bw, C, dv, y)
         nis = step_one(0, N_STATE, X[v], S[v], A, b, Bw, C, Dv, y, X[v], S[v], ws)
         constrain(X[v], p)
         _report(v, X[v], S[v], Y[v], steer[v], prm, ws[6], nis, res)
@@ -122,10 +127,7 @@ def _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf, ibuf):
     innovation, nis = scratch[4], scratch[6]
     for v0 in range(lo, hi, lanes.LANES):
         w = min(lanes.LANES, hi - v0)
-        A[..., :w] = 0.0
-        C[..., :w] = 0.0
-        b[:, :w] = 0.0
-        for l in range(w):
+        for l in range(w):  # the model's zeros stay from the scratch's allocation (see _run_range)
             v = v0 + l
             build_nonzeros(X[v], Tb[v], Y[v], steer[v], prm, p, A[:, :, l], b[:, l], bw[:, l], C[:, :, l], dv[:, l],
                            y[:, l])  # fmt: skip
