@@ -49,18 +49,23 @@ def _check_inputs(Tb, Y, steer, N):
 
 @njit(cache=True, **NO_REFCOUNT)
 def _row_norm(S, i):
-    """``|S[i, i:]|``: the standard deviation of state ``i`` when ``P = S Sᵀ``, ``S`` upper triangular."""
+    """``|S[i]|``: the standard deviation of state ``i`` when ``P = S Sᵀ``. The whole row is summed,
+    zeros left of the diagonal included: a loop of fixed length (:data:`N_STATE`), which the
+    compiler unrolls."""
     s2 = 0.0
-    for j in range(i, S.shape[1]):
+    for j in range(N_STATE):
         s2 += S[i, j] * S[i, j]
     return np.sqrt(s2)
 
 
 @njit(cache=True, **NO_REFCOUNT)
 def _report(v, X, S, ym, steer, prm, innovation, nis, res):
-    """Write vehicle ``v``'s results into ``res``, the arrays of :func:`estimators.outputs.empty`, after its update."""
+    """Write vehicle ``v``'s results into ``res``, the arrays of :func:`estimators.outputs.empty`, after its update.
+
+    ``S`` (upper triangular, :data:`N_STATE` states) gives the standard deviations; a slip's
+    combines that of its wheel-centre speed (a gradient over vx, vy, r) and the wheel-speed noise.
+    """
     scalars, vectors, inn = res
-    n = X.shape[0]
     for k, i in ((0, 0), (1, 1), (2, 2), (3, 11), (4, 12)):  # vx, vy, r, Fyf, Fyr: state i into row k
         scalars[k, v] = X[i]
         scalars[k + outputs.STD_S, v] = _row_norm(S, i)
@@ -71,13 +76,11 @@ def _report(v, X, S, ym, steer, prm, innovation, nis, res):
     vc, c, s, kf = wheel_heading_speeds(X[0], X[1], X[2], steer, prm[_Lf], prm[_Lr], prm[_Tf], prm[_Tr])
     grads = ((c, s, kf - prm[_Tf] * c), (c, s, kf + prm[_Tf] * c), (1.0, 0.0, -prm[_Tr]), (1.0, 0.0, prm[_Tr]))
     for i in range(4):
-        g = grads[i]
+        g0, g1, g2 = grads[i]
         lam, dvc, drw = slip_ratio(vc[i], prm[_Rw] * ym[3 + i], prm[_vmin])
         var_vc = 0.0
-        for j in range(n):
-            t = 0.0
-            for k in range(min(j, 2) + 1):
-                t += g[k] * S[k, j]
+        for j in range(N_STATE):  # |g S[:3]|², the rows whole (S[1, 0], S[2, :2] are zero)
+            t = g0 * S[0, j] + g1 * S[1, j] + g2 * S[2, j]
             var_vc += t * t
         vectors[outputs.SLIP, v, i] = lam
         vectors[outputs.SLIP + outputs.STD_V, v, i] = np.sqrt(dvc * dvc * var_vc + (drw * prm[_Rw] * prm[_sw]) ** 2)
