@@ -14,8 +14,11 @@ with ``U Uᵀ = A P Aᵀ + Q``, so the first factorisation reduces to an RQ step
 ``[Bw, A S]`` (``n × (q+n)``, ``U`` upper) and the whitening to ``U⁻¹`` and ``Dv⁻¹``. Because
 ``U⁻¹`` is upper triangular, each Householder reflector of the second QR touches only one
 row of the prior block and the ``p`` measurement rows (a square-root information update),
-which is solved for the correction to the prediction. ``A S`` uses the triangularity of
-``S``; exact zeros (the sparse vehicle ``A``, untouched noise columns) are skipped.
+which is solved for the correction to the prediction. Exact zeros (the sparse vehicle
+``A``, untouched noise columns) are skipped. For small ``n`` (:data:`WHOLE_ROWS_MAX`) ``A S``
+and the two triangular inverses run over whole rows, the zeros of the triangles included:
+faster there, at more flops (the literal form's inverse keeps to the triangle, as the paper's
+flop count does); for larger ``n`` they use the triangularity.
 
 All kernels are plain loops compiled with numba; the same source runs uncompiled on arrays
 of counting scalars (:mod:`estimators.flops`). Arithmetic stays in the dtype of the arrays
@@ -89,34 +92,37 @@ def _reflect(M, k, piv, c0, c1, r0, r1, trim, v):
         src[c] = zero
 
 
-#: Triangular inverses of at most this size update whole rows (see :func:`_upper_inverse`).
+#: Up to this many states the structured form's ``A S`` and triangular inverses run over whole rows (see :func:`_upper_inverse`).
 WHOLE_ROWS_MAX = 16
 
 
 @njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
-def _upper_inverse(U, n, X):
+def _upper_inverse(U, n, X, whole):
     """``X = U⁻¹`` for the upper triangle of ``U[:n, :n]`` (entries below it are not read).
 
     Row by row from the bottom, ``X[i] = (e_i - Σ_{k>i} U[i,k] X[k]) / U[i,i]``, so that the
-    inner loops run along contiguous rows of ``X``. Up to :data:`WHOLE_ROWS_MAX` states the
-    updates run over whole rows, zeros included: loops of one fixed length, which the compiler
-    unrolls when ``n`` is a compile-time constant, are faster there than the shorter loops
-    over ``X[k, k:]`` (26 % for a 13-state inverse).
+    inner loops run along contiguous rows of ``X``. With ``whole``, up to :data:`WHOLE_ROWS_MAX`
+    states, the updates run over whole rows, zeros included: loops of one fixed length, which
+    the compiler unrolls when ``n`` is a compile-time constant, are faster there than the
+    shorter loops over ``X[k, k:]`` (26 % for a 13-state inverse), at three times the flops.
     """
     zero = X.dtype.type(0)
     one = X.dtype.type(1)
+    wide = whole and n <= WHOLE_ROWS_MAX
     for i in range(n - 1, -1, -1):
         for j in range(n):
             X[i, j] = zero
         for k in range(i + 1, n):
             u = U[i, k]
-            j0 = 0 if n <= WHOLE_ROWS_MAX else k
+            j0 = 0 if wide else k
             xi, xk = X[i, j0:], X[k, j0:]  # slices indexed from 0 (see _reflect)
             for j in range(n - j0):
                 xi[j] -= u * xk[j]
         d = one / U[i, i]
-        for j in range(n):
-            X[i, j] *= d  # the zeros left of the diagonal stay +0 (d > 0)
+        j0 = 0 if wide else i + 1
+        xi = X[i, j0:]
+        for j in range(n - j0):
+            xi[j] *= d  # zeros left of the diagonal stay +0 (d > 0)
         X[i, i] = d
 
 
@@ -166,9 +172,10 @@ def _whiten(C, Dv, y, Wt, n, Lv, v):
 
 
 @njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
-def _finish(Wt, n, p, x1, S1):
-    """From the triangularised ``Wt``: ``S1 = Ra⁻¹``, ``x1 = S1 z1``; returns ``NIS = |z2|²``."""
-    _upper_inverse(Wt[:n, :n].T, n, S1)
+def _finish(Wt, n, p, x1, S1, whole):
+    """From the triangularised ``Wt``: ``S1 = Ra⁻¹`` (``whole``: see :func:`_upper_inverse`),
+    ``x1 = S1 z1``; returns ``NIS = |z2|²``."""
+    _upper_inverse(Wt[:n, :n].T, n, S1, whole)
     for i in range(n):
         s = S1[i, i] * Wt[n, i]
         for k in range(i + 1, n):
@@ -203,14 +210,15 @@ def _structured(n, x, S, A, b, Bw, C, Dv, y, x1, S1, Mw, Ui, Wt, Lv, xp, res, v)
         for k in range(n):
             a = A[i, k]
             if a != zero:
-                rk, sk = row[k:], S[k, k:]  # S is upper triangular
-                for j in range(n - k):
+                j0 = 0 if n <= WHOLE_ROWS_MAX else k  # S is upper triangular: whole rows when small
+                rk, sk = row[j0:], S[k, j0:]
+                for j in range(n - j0):
                     rk[j] += a * sk[j]
                 u += a * x[k]
         xp[i] = u
     for i in range(n - 1, -1, -1):
         _reflect(Mw, i, q + i, 0, q + i, 0, i, True, v)
-    _upper_inverse(Mw[:, q:], n, Ui)
+    _upper_inverse(Mw[:, q:], n, Ui, True)
     for j in range(n):
         for i in range(n):
             Wt[j, i] = Ui[i, j]
@@ -223,7 +231,7 @@ def _structured(n, x, S, A, b, Bw, C, Dv, y, x1, S1, Mw, Ui, Wt, Lv, xp, res, v)
     _whiten(C, Dv, res, Wt, n, Lv, v)
     for j in range(n):
         _reflect(Wt, j, j, n, n + p, j + 1, n + 1, True, v)
-    nis = _finish(Wt, n, p, x1, S1)
+    nis = _finish(Wt, n, p, x1, S1, True)
     for i in range(n):
         x1[i] += xp[i]
     return nis
@@ -270,7 +278,7 @@ def _literal(n, x, S, A, b, Bw, C, Dv, y, x1, S1, L, Wt, v):
     _lower_solve_rows(L, m, Wt)
     for j in range(n):
         _reflect(Wt, j, j, j + 1, m, j + 1, n + 1, False, v)
-    return _finish(Wt, n, p, x1, S1)
+    return _finish(Wt, n, p, x1, S1, False)
 
 
 @njit(cache=True)
