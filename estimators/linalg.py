@@ -104,7 +104,7 @@ def _upper_inverse(U, n, X, whole):
     inner loops run along contiguous rows of ``X``. With ``whole``, up to :data:`WHOLE_ROWS_MAX`
     states, the updates run over whole rows, zeros included: loops of one fixed length, which
     the compiler unrolls when ``n`` is a compile-time constant, are faster there than the
-    shorter loops over ``X[k, k:]`` (26 % for a 13-state inverse), at three times the flops.
+    shorter loops over ``X[k, k:]``, at about three times the flops.
     """
     zero = X.dtype.type(0)
     one = X.dtype.type(1)
