@@ -107,13 +107,15 @@ def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf):
     ws = carve(buf, n, p, n)
     o = workspace_size(n, p, n)
     A = buf[o:o + n * n].reshape((n, n))
-    Bw, bw = buf[o + n * n:o + 2 * n * n].reshape((n, n)), buf[o + n * n:o + 2 * n * n:n + 1]
+    Bw_flat = buf[o + n * n:o + 2 * n * n]
     o += 2 * n * n
     b = buf[o:o + n]
     C = buf[o + n:o + n + p * n].reshape((p, n))
     o += n + p * n
-    Dv, dv = buf[o:o + p * p].reshape((p, p)), buf[o:o + p * p:p + 1]
+    Dv_flat = buf[o:o + p * p]
     y = buf[o + p * p:o + p * p + p]
+    Bw, bw = Bw_flat.reshape((n, n)), Bw_flat[::n + 1]
+    Dv, dv = Dv_flat.reshape((p, p)), Dv_flat[::p + 1]
     for v in range(lo, hi):
         build_nonzeros(X[v], Tb[v], Y[v], steer[v], prm, p, A, b, bw, C, dv, y)
         nis = step_one(0, N_STATE, X[v], S[v], A, b, Bw, C, Dv, y, X[v], S[v], ws)
