@@ -127,14 +127,18 @@ def _upper_inverse(U, n, X, whole):
 
 
 @njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
-def _lower_solve_rows(L, m, X):
-    """In place ``X ← (L⁻¹ Xᵀ)ᵀ``: every row of ``X[:, :m]`` is a right-hand side of the lower ``L``."""
+def _lower_solve_rows(L, m, X, c0):
+    """In place ``X ← (L⁻¹ Xᵀ)ᵀ`` on the columns ``c0:c0+m`` of ``X``: each row there is a
+    right-hand side of the lower ``L``. The offset, rather than a column slice of ``X``, keeps
+    the rows contiguous for the compiler (a 2-D slice has unknown strides, and its loops
+    would be vectorised with gathers)."""
     for r in range(X.shape[0]):
+        xr = X[r, c0:c0 + m]  # a slice indexed from 0 (see _reflect)
         for i in range(m):
-            t = X[r, i]
+            t = xr[i]
             for k in range(i):
-                t -= L[i, k] * X[r, k]
-            X[r, i] = t / L[i, i]
+                t -= L[i, k] * xr[k]
+            xr[i] = t / L[i, i]
 
 
 @njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
@@ -168,7 +172,7 @@ def _whiten(C, Dv, y, Wt, n, Lv, v):
         for j in range(n):
             Wt[j, n + i] = C[i, j]
         Wt[n, n + i] = y[i]
-    _lower_solve_rows(Lv, p, Wt[:, n:])
+    _lower_solve_rows(Lv, p, Wt, n)
 
 
 @njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
@@ -176,14 +180,17 @@ def _finish(Wt, n, p, x1, S1, whole):
     """From the triangularised ``Wt``: ``S1 = Ra⁻¹`` (``whole``: see :func:`_upper_inverse`),
     ``x1 = S1 z1``; returns ``NIS = |z2|²``."""
     _upper_inverse(Wt[:n, :n].T, n, S1, whole)
+    z1 = Wt[n, :n]
     for i in range(n):
-        s = S1[i, i] * Wt[n, i]
-        for k in range(i + 1, n):
-            s += S1[i, k] * Wt[n, k]
+        si, zi = S1[i, i:], z1[i:]  # slices indexed from 0 (see _reflect)
+        s = si[0] * zi[0]
+        for k in range(1, n - i):
+            s += si[k] * zi[k]
         x1[i] = s
-    nis = Wt[n, n] * Wt[n, n]
-    for i in range(n + 1, n + p):
-        nis += Wt[n, i] * Wt[n, i]
+    z2 = Wt[n, n:n + p]  # indexed from 0: a loop from n + 1 would keep negative-index handling
+    nis = z2[0] * z2[0]  # (vectorised with gathers, and in float32 with 512-bit index arithmetic)
+    for i in range(1, p):
+        nis += z2[i] * z2[i]
     return nis
 
 
@@ -275,7 +282,7 @@ def _literal(n, x, S, A, b, Bw, C, Dv, y, x1, S1, L, Wt, v):
         Wt[n, i] = t
     for i in range(p):
         Wt[n, n + i] = y[i]
-    _lower_solve_rows(L, m, Wt)
+    _lower_solve_rows(L, m, Wt, 0)
     for j in range(n):
         _reflect(Wt, j, j, j + 1, m, j + 1, n + 1, False, v)
     return _finish(Wt, n, p, x1, S1, False)
