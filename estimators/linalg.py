@@ -22,7 +22,10 @@ flop count does); for larger ``n`` they use the triangularity.
 
 All kernels are plain loops compiled with numba; the same source runs uncompiled on arrays
 of counting scalars (:mod:`estimators.flops`). Arithmetic stays in the dtype of the arrays
-(float32 stays float32): constants are made with ``dtype.type``.
+(float32 stays float32): constants are made with ``dtype.type``. Inner loops run over
+slices indexed from 0: an index the compiler cannot prove non-negative keeps numpy's
+negative-index handling, which keeps a loop from vectorising or makes it vectorise with
+gathers (in float32 with 512-bit index arithmetic).
 
 Householder reflectors act on rows from the right (``M ← M H``): a row-LQ of a matrix is
 a column-QR of its transpose, so the second QR runs on the transposed work array
@@ -78,7 +81,7 @@ def _reflect(M, k, piv, c0, c1, r0, r1, trim, v):
     vp = alpha + nrm if flip else alpha - nrm
     scale = one / (nrm * abs(vp))
     for r in range(r0, r1):
-        row = M[r, c0:c1]  # a slice, indexed from 0: no negative-index handling in the inner loops
+        row = M[r, c0:c1]  # a slice indexed from 0 (module docstring)
         d = vp * M[r, piv]
         for c in range(m):
             d += v[c] * row[c]
@@ -115,7 +118,7 @@ def _upper_inverse(U, n, X, whole):
         for k in range(i + 1, n):
             u = U[i, k]
             j0 = 0 if wide else k
-            xi, xk = X[i, j0:], X[k, j0:]  # slices indexed from 0 (see _reflect)
+            xi, xk = X[i, j0:], X[k, j0:]  # slices indexed from 0 (module docstring)
             for j in range(n - j0):
                 xi[j] -= u * xk[j]
         d = one / U[i, i]
@@ -133,7 +136,7 @@ def _lower_solve_rows(L, m, X, c0):
     the rows contiguous for the compiler (a 2-D slice has unknown strides, and its loops
     would be vectorised with gathers)."""
     for r in range(X.shape[0]):
-        xr = X[r, c0:c0 + m]  # a slice indexed from 0 (see _reflect)
+        xr = X[r, c0:c0 + m]  # a slice indexed from 0 (module docstring)
         for i in range(m):
             t = xr[i]
             for k in range(i):
@@ -182,13 +185,13 @@ def _finish(Wt, n, p, x1, S1, whole):
     _upper_inverse(Wt[:n, :n].T, n, S1, whole)
     z1 = Wt[n, :n]
     for i in range(n):
-        si, zi = S1[i, i:], z1[i:]  # slices indexed from 0 (see _reflect)
+        si, zi = S1[i, i:], z1[i:]  # slices indexed from 0 (module docstring)
         s = si[0] * zi[0]
         for k in range(1, n - i):
             s += si[k] * zi[k]
         x1[i] = s
-    z2 = Wt[n, n:n + p]  # indexed from 0: a loop from n + 1 would keep negative-index handling
-    nis = z2[0] * z2[0]  # (vectorised with gathers, and in float32 with 512-bit index arithmetic)
+    z2 = Wt[n, n:n + p]  # a slice indexed from 0 (module docstring)
+    nis = z2[0] * z2[0]
     for i in range(1, p):
         nis += z2[i] * z2[i]
     return nis
