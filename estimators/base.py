@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from . import outputs
 from .model import N_MEAS, N_STATE, VARIANTS, force_stds
 from .params import EstimatorParams
 
@@ -24,7 +25,7 @@ def shape_error(name: str, shape: tuple, got: tuple) -> ValueError:
 
 
 class BatchEstimator:
-    """Base of the estimators: ``reset(...)`` then ``step(brake_torque, y, steer) -> dict``.
+    """Base of the estimators: ``reset(...)`` then ``step(brake_torque, y, steer, out=None) -> dict``.
 
     Args:
         params: vehicle data and tuning (default: the paper's car, documented tuning).
@@ -51,6 +52,10 @@ class BatchEstimator:
         self.n_meas = VARIANTS[variant]
         self._prm = self.params.packed(self.dt)
         self._input_shapes = tuple((self.num_vehicles,) + shape for shape in INPUT_SHAPES)
+        #: Shapes of the result arrays (:func:`estimators.outputs.shapes`); the last ``out`` a step
+        #: was given and the arrays behind it (:meth:`_results`).
+        self._out_shapes = outputs.shapes(self.num_vehicles, self.n_meas)
+        self._out, self._out_arrays = None, ()
 
     @property
     def force_std(self) -> np.ndarray:
@@ -125,6 +130,17 @@ class BatchEstimator:
                     raise ValueError(f"{name} contains NaN or infinite values")
         return arrays
 
-    def step(self, brake_torque, y, steer) -> dict:
+    def _results(self, out: dict | None) -> tuple:
+        """The ``(scalars, vectors, innovation)`` a step writes (:mod:`estimators.outputs`): new
+        arrays, or with ``out`` (a dict an earlier step returned) the arrays behind it, checked
+        the first time that dict is given."""
+        if out is None:
+            return tuple(np.empty(shape) for shape in self._out_shapes)
+        if out is not self._out:
+            self._out_arrays = outputs.arrays_of(out, self._out_shapes)
+            self._out = out
+        return self._out_arrays
+
+    def step(self, brake_torque, y, steer, out: dict | None = None) -> dict:
         """Advance every vehicle by one period (see :meth:`estimators.SquareRootEKF.step`)."""
         raise NotImplementedError

@@ -69,10 +69,10 @@ class _FilterpyBaseline(BatchEstimator):
 
         return f
 
-    def step(self, brake_torque, y, steer) -> dict:
+    def step(self, brake_torque, y, steer, out: dict | None = None) -> dict:
         """Advance every vehicle by one period; arguments and result as :meth:`estimators.SquareRootEKF.step`."""
         Tb, Y, d = self._inputs(brake_torque, y, steer)
-        res = outputs.empty(self.num_vehicles, self.n_meas)
+        res = self._results(out)
         for v, f in enumerate(self._filters):
             x = self._x_of(f)
             A, b, Bw, C, Dv, yv = (m[0] for m in linear_model(x[None], Tb[v], Y[v], d[v], self.params, self.dt,
@@ -81,7 +81,7 @@ class _FilterpyBaseline(BatchEstimator):
             A0[0, 1] = A0[1, 0] = 0.0
             xp, x1, P1, nis = self._filter_step(f, self._transition(A0, b), A0, Bw @ Bw.T, C, Dv @ Dv.T, yv)
             _report(v, x1, upper_factor(P1), Y[v], d[v], self._prm, yv - C @ xp, nis, res)
-        return outputs.as_dicts(*res)
+        return outputs.as_dicts(*res) if out is None else out
 
 
 class FilterpyEKF(_FilterpyBaseline):
@@ -167,6 +167,7 @@ class ReferenceVelocity(BatchEstimator):
     def __init__(self, params: EstimatorParams | None = None, variant: str = "observable", dt: float = 0.01,
                  num_vehicles: int = 1, decel_limit: float | None = None, accel_limit: float | None = None):  # fmt: skip
         super().__init__(params, variant, dt, num_vehicles)
+        self._out_shapes = outputs.shapes(self.num_vehicles, 0)  # no innovation
         p = self.params
         self.decel_limit = p.mu_max * p.g if decel_limit is None else float(decel_limit)
         self.accel_limit = 0.3 * p.g if accel_limit is None else float(accel_limit)
@@ -185,9 +186,10 @@ class ReferenceVelocity(BatchEstimator):
         self._vx[idx] = X[:, 0]
         self._has_prev[idx] = False
 
-    def step(self, brake_torque, y, steer) -> dict:
+    def step(self, brake_torque, y, steer, out: dict | None = None) -> dict:
         """Advance every vehicle by one period; arguments and result as :meth:`estimators.SquareRootEKF.step`."""
         Tb, Y, d = self._inputs(brake_torque, y, steer)
+        scalars, vectors, innovation = self._results(out)
         p, T = self.params, self.dt
         r, w = Y[:, 2], Y[:, 3:7]
         c, s = np.cos(d), np.sin(d)
@@ -201,7 +203,6 @@ class ReferenceVelocity(BatchEstimator):
         dw = np.where(has[:, None], (w - self._prev_w) / T, 0.0)
         dr = np.where(has, (r - self._prev_r) / T, 0.0)
         self._prev_w[:], self._prev_r[:], has[:] = w, r, True
-        scalars, vectors, innovation = outputs.empty(self.num_vehicles, 0)
         scalars[outputs.STD_S:], vectors[outputs.STD_V:] = np.nan, np.nan  # no covariance: stds and NIS undefined
         L = p.Lf + p.Lr
         scalars[0], scalars[1], scalars[2] = self._vx, 0.0, r  # vx, vy, r
@@ -209,4 +210,4 @@ class ReferenceVelocity(BatchEstimator):
         scalars[4] = (p.Lf * p.m * Y[:, 1] - p.Iz * dr) / L  # Fyr
         vectors[outputs.OMEGA], vectors[outputs.FX] = w, (Tb + p.Iw * dw) / p.Rw
         vectors[outputs.SLIP] = slip(self._vx, 0.0, r, w, d, p)
-        return outputs.as_dicts(scalars, vectors, innovation)
+        return outputs.as_dicts(scalars, vectors, innovation) if out is None else out

@@ -2,8 +2,10 @@
 
 Every figure is the median over ``repeats`` blocks of back-to-back steps (after a warm-up
 that includes compilation), in µs per vehicle-step, with the counted flops of
-:mod:`estimators.flops` beside it. Targets (2-core CI machine): SR-EKF ≤ 15 µs for one
-vehicle, ≤ 3 µs per vehicle at N = 1024.
+:mod:`estimators.flops` beside it. A step either returns its results in new arrays in a new
+dict (``results`` "new dict") or writes them into the dict of the step before (``out=``,
+"into out"). Targets (2-core CI machine): SR-EKF ≤ 15 µs for one vehicle, ≤ 3 µs per vehicle
+at N = 1024.
 """
 
 from __future__ import annotations
@@ -26,15 +28,16 @@ def _inputs(N: int):
     return np.full((N, 4), 700.0), y, np.full(N, 0.01)
 
 
-def _median_us(est, N: int, steps: int, repeats: int) -> float:
+def _median_us(est, N: int, steps: int, repeats: int, into_out: bool) -> float:
     Tb, y, d = _inputs(N)
     est.reset(vx0=20.0)
-    est.step(Tb, y, d)
+    first = est.step(Tb, y, d)  # warm-up
+    out = first if into_out else None
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         for _ in range(steps):
-            est.step(Tb, y, d)
+            est.step(Tb, y, d, out)
         times.append((time.perf_counter() - t0) / (steps * N) * 1e6)
     return float(np.median(times))
 
@@ -44,19 +47,21 @@ def run(repeats: int = 7, variant: str = "observable") -> list[dict]:
     counted = {"SquareRootEKF": flops.count_srekf_step(variant)["total"], "FilterpyEKF": flops.filterpy_ekf_flops(
         p=SquareRootEKF(variant=variant).n_meas), "FilterpyUKF": flops.filterpy_ukf_flops(
         p=SquareRootEKF(variant=variant).n_meas), "ReferenceVelocity": None}  # fmt: skip
-    cases = [(SquareRootEKF, 1, np.float64, 2000), (SquareRootEKF, 1, np.float32, 2000),
-             (SquareRootEKF, 1024, np.float64, 20), (SquareRootEKF, 1024, np.float32, 20),
-             (FilterpyEKF, 1, None, 100), (FilterpyUKF, 1, None, 20), (ReferenceVelocity, 1, None, 2000),
-             (ReferenceVelocity, 1024, None, 200)]  # fmt: skip
+    cases = [(SquareRootEKF, 1, np.float64, 2000, False), (SquareRootEKF, 1, np.float64, 2000, True),
+             (SquareRootEKF, 1, np.float32, 2000, False), (SquareRootEKF, 1, np.float32, 2000, True),
+             (SquareRootEKF, 1024, np.float64, 20, False), (SquareRootEKF, 1024, np.float32, 20, False),
+             (FilterpyEKF, 1, None, 100, False), (FilterpyUKF, 1, None, 20, False),
+             (ReferenceVelocity, 1, None, 2000, False), (ReferenceVelocity, 1024, None, 200, False)]  # fmt: skip
     rows = []
-    for cls, N, dtype, steps in cases:
+    for cls, N, dtype, steps, into_out in cases:
         kwargs = {"variant": variant, "num_vehicles": N}
         if dtype is not None:
             kwargs["dtype"] = dtype
         est = cls(**kwargs)
         rows.append({"estimator": cls.__name__, "N": N, "dtype": np.dtype(dtype or np.float64).name,
-                     "us_per_vehicle_step": _median_us(est, N, steps, repeats), "flops": counted[cls.__name__],
-                     "target_us": TARGETS.get((cls.__name__, N))})  # fmt: skip
+                     "results": "into out" if into_out else "new dict",
+                     "us_per_vehicle_step": _median_us(est, N, steps, repeats, into_out),
+                     "flops": counted[cls.__name__], "target_us": TARGETS.get((cls.__name__, N))})  # fmt: skip
     return rows
 
 
@@ -73,9 +78,11 @@ def split(repeats: int = 25, steps: int = 2000) -> list[dict]:
     Tb, y, d = _inputs(1)
     est.reset(vx0=20.0)
     results = outputs.empty(1, est.n_meas)
+    previous = est.step(Tb, y, d)
     kernel, state, (shape_s, shape_v, shape_i) = est._step, est._state, est._out_shapes
     parts = {
         "step(), in all": lambda: est.step(Tb, y, d),
+        "step(..., out=previous result), in all": lambda: est.step(Tb, y, d, out=previous),
         "the compiled step, results preallocated": lambda: kernel(Tb, y, d, *results, *state),
         "– of which calling a compiled no-op with the same 10 arrays": lambda: _no_op(Tb, y, d, *results, *state),
         "the 19 result views in their two dictionaries": lambda: outputs.as_dicts(*results),
@@ -102,12 +109,13 @@ def split_markdown(rows: list[dict]) -> str:
 
 def markdown(rows: list[dict]) -> str:
     """The timing table as Markdown."""
-    lines = ["| estimator | N | dtype | µs / vehicle-step (median) | target µs | counted flops / step |",
-             "|---|---:|---|---:|---:|---:|"]  # fmt: skip
+    lines = ["| estimator | N | dtype | results | µs / vehicle-step (median) | target µs | counted flops / step |",
+             "|---|---:|---|---|---:|---:|---:|"]  # fmt: skip
     for r in rows:
         target = "" if r["target_us"] is None else f"≤ {r['target_us']:g}"
         fl = "" if r["flops"] is None else f"{r['flops']:,}"
-        lines.append(f"| {r['estimator']} | {r['N']} | {r['dtype']} | {r['us_per_vehicle_step']:.2f} | {target} | {fl} |")
+        lines.append(f"| {r['estimator']} | {r['N']} | {r['dtype']} | {r['results']} | {r['us_per_vehicle_step']:.2f} "
+                     f"| {target} | {fl} |")
     return "\n".join(lines)
 
 

@@ -1,7 +1,8 @@
 """Packing of estimator results into the public dictionaries (one place for all estimators).
 
 Every estimator writes its results into three arrays made by :func:`empty`, and
-:func:`as_dicts` turns them into the estimate and std dictionaries without copying:
+:func:`as_dicts` turns them into the estimate and std dictionaries without copying (a step
+given ``out=``, such a dictionary, writes into the arrays behind it instead, :func:`arrays_of`):
 
 - ``scalars`` (:data:`N_SCALARS`, N): one row per scalar output, the rows :data:`SCALARS`;
 - ``vectors`` (:data:`N_VECTORS`, N, 4): one (N, 4) block per wheel output, the blocks :data:`VECTORS`;
@@ -35,6 +36,31 @@ def shapes(N: int, p: int) -> tuple:
 def empty(N: int, p: int) -> tuple:
     """Fresh ``(scalars, vectors, innovation)`` (float64, unset)."""
     return tuple(np.empty(shape) for shape in shapes(N, p))
+
+
+def arrays_of(out: dict, shapes: tuple) -> tuple:
+    """The ``(scalars, vectors, innovation)`` that ``out``, a dictionary of :func:`as_dicts`, views.
+
+    Raises:
+        ValueError: ``out`` is not such a dictionary, or its arrays do not have ``shapes``
+            (:func:`shapes`) or are not writeable C-contiguous float64.
+    """
+    try:
+        arrays = out["vx"].base, out["omega"].base, out["innovation"]
+    except (TypeError, KeyError, IndexError, AttributeError):
+        arrays = ()
+    if len(arrays) != 3 or not all(isinstance(a, np.ndarray) and a.shape == shape and a.dtype == np.float64
+                                   and a.flags.c_contiguous and a.flags.writeable
+                                   for a, shape in zip(arrays, shapes)):  # fmt: skip
+        if not isinstance(out, dict):
+            got = type(out).__name__
+        elif arrays:
+            got = f"a dict viewing arrays of shapes {[getattr(a, 'shape', None) for a in arrays]}"
+        else:
+            got = "a dict without the vx, omega and innovation arrays of a step"
+        raise ValueError(f"out must be a dict returned by step() of an estimator with the same num_vehicles and "
+                         f"variant (result arrays of shapes {list(shapes)}), got {got}")
+    return arrays
 
 
 def as_dicts(scalars: np.ndarray, vectors: np.ndarray, innovation: np.ndarray) -> dict:

@@ -248,7 +248,6 @@ class SquareRootEKF(BatchEstimator):
         self.reset()
         # the kernel's trailing arguments: state, factor, parameters, scratch (the arrays are updated in place)
         self._state = (self._X, self._S, self._prm) + scratch_arrays(self.num_vehicles, self.n_meas, self.dtype)
-        self._out_shapes = outputs.shapes(self.num_vehicles, self.n_meas)
         inputs = tuple(np.zeros(shape) for shape in self._input_shapes)  # the form the kernel takes
         compile_closed(self._step, inputs + outputs.empty(self.num_vehicles, self.n_meas) + self._state)
 
@@ -277,7 +276,7 @@ class SquareRootEKF(BatchEstimator):
         S = self._S.astype(np.float64)
         return S @ S.transpose(0, 2, 1)
 
-    def step(self, brake_torque, y, steer) -> dict:
+    def step(self, brake_torque, y, steer, out: dict | None = None) -> dict:
         """Advance every vehicle by one period.
 
         Args:
@@ -285,29 +284,38 @@ class SquareRootEKF(BatchEstimator):
             y: (N, 7) measurements at the new time: ax, ay [m/s^2], r [rad/s], wheel spins
                 fl, fr, rl, rr [rad/s].
             steer: (N,) front road-wheel angle [rad], > 0 left.
+            out: a dict that an earlier step of this estimator (or of one with the same
+                ``num_vehicles`` and ``variant``) returned, unchanged: its arrays are overwritten
+                with this step's results and it is returned, instead of new arrays in a new dict
+                (for one vehicle, its three arrays and 19 views take about a third of the step:
+                ``abs-env bench estimator --split``).
 
         Returns:
             dict with ``vx, vy`` [m/s], ``r`` [rad/s], ``omega`` (N,4) [rad/s], ``Fx`` (N,4)
             [N] (> 0 retarding), ``Fyf, Fyr`` [N] (> 0 left), ``slip`` (N,4) (> 0 braking;
             from the estimated velocity and the measured wheel speeds), ``std`` (the same
             keys: standard deviations), ``nis`` (N,) and ``innovation`` (N, p), the
-            measurement residual against the prediction (pseudo-measurements last). The
-            values are C-contiguous views of this step's own result arrays: later steps do
-            not overwrite them.
+            measurement residual against the prediction (pseudo-measurements last). Without
+            ``out``, the values are C-contiguous views of this step's own result arrays: later
+            steps do not overwrite them.
 
         Raises:
-            ValueError: an input of wrong shape or not finite (nothing is updated then).
+            ValueError: an input of wrong shape or not finite, or an ``out`` that no such step
+                returned (nothing is updated then).
         """
-        shape_s, shape_v, shape_i = self._out_shapes  # the results, fresh every step (outputs.empty, unrolled)
-        scalars, vectors, innovation = np.empty(shape_s), np.empty(shape_v), np.empty(shape_i)
+        if out is None:  # the results, fresh every step (BatchEstimator._results, unrolled)
+            shape_s, shape_v, shape_i = self._out_shapes
+            res = np.empty(shape_s), np.empty(shape_v), np.empty(shape_i)
+        else:
+            res = self._results(out)
         try:  # C-contiguous float64 arrays of the right dimensions go in as they are: the kernel checks the rest
-            bad = self._step(brake_torque, y, steer, scalars, vectors, innovation, *self._state)
+            bad = self._step(brake_torque, y, steer, *res, *self._state)
         except TypeError:  # any other form (compile_closed): converted, or rejected, by _inputs
             Tb, Y, d = self._inputs(brake_torque, y, steer, False)
-            bad = self._step(Tb, Y, d, scalars, vectors, innovation, *self._state)
+            bad = self._step(Tb, Y, d, *res, *self._state)
         if bad:
             name = INPUT_NAMES[(bad - 1) % 3]
             if bad <= 3:
                 raise shape_error(name, self._input_shapes[bad - 1], np.shape((brake_torque, y, steer)[bad - 1]))
             raise ValueError(f"{name} contains NaN or infinite values")
-        return outputs.as_dicts(scalars, vectors, innovation)
+        return outputs.as_dicts(*res) if out is None else out

@@ -1,5 +1,6 @@
 """Baselines (filterpy EKF/UKF, reference velocity), the flop counter and the bench."""
 
+import re
 import warnings
 
 import numpy as np
@@ -84,6 +85,59 @@ def test_results_are_the_state_in_contiguous_arrays_of_their_own(cls, N):
             np.testing.assert_array_equal(first[key], value)
 
 
+def _flat(out):
+    """Every array of a result dict, keyed by name (std entries as ``std <name>``)."""
+    return {**{k: v for k, v in out.items() if k != "std"}, **{"std " + k: v for k, v in out["std"].items()}}
+
+
+@pytest.mark.filterwarnings("ignore::scipy.linalg.LinAlgWarning")
+@pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning")
+@pytest.mark.parametrize("cls,N", [(E.SquareRootEKF, 1), (E.SquareRootEKF, 16), (E.FilterpyEKF, 2),
+                                   (E.FilterpyUKF, 2), (E.ReferenceVelocity, 2)])  # fmt: skip
+def test_step_with_out_overwrites_that_dict_with_what_a_new_dict_would_hold(cls, N):
+    """``step(..., out=d)`` returns ``d`` itself, its arrays (the same objects) holding exactly what
+    a step without ``out`` gives; other dicts keep their values."""
+    fresh, into = cls(num_vehicles=N), cls(num_vehicles=N)
+    Tb, y = np.full((N, 4), 600.0), np.tile([-5.0, 1.0, 0.05, 58.0, 59.0, 57.0, 58.5], (N, 1))
+    for est in (fresh, into):
+        est.reset(vx0=20.0 + np.arange(N))
+    out = into.step(Tb, y, np.full(N, 0.02))
+    other = fresh.step(Tb, y, np.full(N, 0.02))
+    arrays, kept = _flat(out), {k: v.copy() for k, v in _flat(other).items()}
+    for k in range(3):
+        ref = fresh.step(Tb * (1 + k), y * (1 - 0.05 * k), np.zeros(N))
+        assert into.step(Tb * (1 + k), y * (1 - 0.05 * k), np.zeros(N), out=out) is out
+        now = _flat(out)
+        for key, value in _flat(ref).items():
+            assert now[key] is arrays[key], key
+            np.testing.assert_array_equal(value, now[key], err_msg=key)
+    for key, value in _flat(other).items():
+        np.testing.assert_array_equal(value, kept[key], err_msg=key)
+
+
+def test_step_rejects_an_out_that_no_such_step_returned():
+    est = E.SquareRootEKF(num_vehicles=2)
+    est.reset(vx0=20.0)
+    args = np.full((2, 4), 600.0), np.tile([-5.0, 1.0, 0.05, 58.0, 59.0, 57.0, 58.5], (2, 1)), np.zeros(2)
+    out = est.step(*args)
+    popped = dict(out)
+    popped.pop("innovation")
+    read_only = est.step(*args)
+    read_only["vx"].base.flags.writeable = False
+    bad = {"another N": E.SquareRootEKF(num_vehicles=3).step(np.zeros((3, 4)), np.zeros((3, 7)), np.zeros(3)),
+           "another variant": E.SquareRootEKF(num_vehicles=2, variant="paper").step(*args),
+           "no covariance": E.ReferenceVelocity(num_vehicles=2).step(*args),
+           "copies": {k: (v.copy() if k != "std" else v) for k, v in out.items()}, "no innovation": popped,
+           "read-only": read_only, "a list": [out]}  # fmt: skip
+    x_before = est.x
+    for what, value in bad.items():
+        with pytest.raises(ValueError) as error:
+            est.step(*args, out=value)
+        assert re.search(r"out must be a dict returned by step\(\).*\(2, 13\)", str(error.value)), what
+    np.testing.assert_array_equal(est.x, x_before)  # nothing updated
+    assert est.step(*args, out=out) is out
+
+
 def test_reference_velocity_follows_fastest_wheel_with_limited_slope():
     est = E.ReferenceVelocity(num_vehicles=1)
     est.reset(vx0=20.0)
@@ -125,8 +179,9 @@ def test_bench_runs_and_prints_a_table():
     rows = bench.run(repeats=1)
     assert {r["estimator"] for r in rows} == {"SquareRootEKF", "FilterpyEKF", "FilterpyUKF", "ReferenceVelocity"}
     assert all(r["us_per_vehicle_step"] > 0 for r in rows)
+    assert {(r["N"], r["dtype"]) for r in rows if r["results"] == "into out"} == {(1, "float64"), (1, "float32")}
     table = bench.markdown(rows)
     assert table.count("\n") == len(rows) + 1 and "≤ 15" in table and "≤ 3" in table
     parts = bench.split(repeats=1, steps=3)
-    assert len(parts) == 5 and all(0 < r["us"] < np.inf for r in parts)
+    assert len(parts) == 6 and all(0 < r["us"] < np.inf for r in parts)
     assert bench.split_markdown(parts).count("\n") == len(parts) + 1

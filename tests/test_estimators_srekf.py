@@ -255,7 +255,8 @@ def test_bad_inputs_raise_value_error():
 
 def test_inputs_in_any_form_give_the_same_step():
     """Lists, a broadcast row, non-contiguous, read-only and Fortran-ordered views and float32 give
-    what C-contiguous float64 arrays give, without compiling another version of the step."""
+    what C-contiguous float64 arrays give, without compiling another version of the step, with
+    and without ``out``."""
     N = 3
     Tb = np.full((N, 4), 700.0)
     y = np.tile([-6.0, 0.5, 0.02, 57.0, 57.5, 56.5, 57.0], (N, 1))
@@ -272,6 +273,9 @@ def test_inputs_in_any_form_give_the_same_step():
         est.reset(vx0=20.0)
         out = est.step(*args)
         results.append((est.x, out["vx"].copy()))
+        est.reset(vx0=20.0)
+        assert est.step(*args, out=out) is out
+        results.append((est.x, out["vx"]))
     assert est._step.signatures == compiled
     for x, vx in results[1:]:
         np.testing.assert_array_equal(x, results[0][0])
