@@ -23,13 +23,18 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
+from numba import njit
 
 from . import outputs
 from .base import BatchEstimator
+from .jit import NO_REFCOUNT
+from .kinematics import slip_ratio, wheel_heading_speeds
 from .model import N_STATE, linear_model
-from .params import EstimatorParams
-from .kinematics import slip
+from .params import IDX, EstimatorParams
 from .srekf import _report
+
+_T, _Lf, _Lr, _Tf, _Tr, _Rw = IDX["dt"], IDX["Lf"], IDX["Lr"], IDX["Tf"], IDX["Tr"], IDX["Rw"]
+_m, _Iz, _Iw, _vmin = IDX["m"], IDX["Iz"], IDX["Iw"], IDX["slip_v_min"]
 
 
 def upper_factor(P: np.ndarray) -> np.ndarray:
@@ -189,25 +194,37 @@ class ReferenceVelocity(BatchEstimator):
     def step(self, brake_torque, y, steer, out: dict | None = None) -> dict:
         """Advance every vehicle by one period; arguments and result as :meth:`estimators.SquareRootEKF.step`."""
         Tb, Y, d = self._inputs(brake_torque, y, steer)
-        scalars, vectors, innovation = self._results(out)
-        p, T = self.params, self.dt
-        r, w = Y[:, 2], Y[:, 3:7]
+        res = self._results(out)
+        _reference_step(Tb, Y, d, self._prm, self.decel_limit, self.accel_limit, self._vx, self._prev_w,
+                        self._prev_r, self._has_prev, *res)  # fmt: skip
+        return outputs.as_dicts(*res) if out is None else out
+
+
+@njit(cache=True, **NO_REFCOUNT)
+def _reference_step(Tb, Y, steer, prm, decel_limit, accel_limit, vx, prev_w, prev_r, has_prev, scalars, vectors,
+                    innovation):  # fmt: skip
+    """:meth:`ReferenceVelocity.step` for every vehicle: its state ``vx``, ``prev_w``, ``prev_r``
+    and ``has_prev`` updated in place, results into the arrays of :func:`estimators.outputs.empty`."""
+    T, Lf, Lr, Tf, Tr, Rw = prm[_T], prm[_Lf], prm[_Lr], prm[_Tf], prm[_Tr], prm[_Rw]
+    for v in range(vx.shape[0]):
+        r, w, d = Y[v, 2], Y[v, 3:7], steer[v]
         c, s = np.cos(d), np.sin(d)
-        speeds = np.empty((self.num_vehicles, 4))
-        speeds[:, 0] = (p.Rw * w[:, 0] - p.Lf * r * s) / c + p.Tf * r
-        speeds[:, 1] = (p.Rw * w[:, 1] - p.Lf * r * s) / c - p.Tf * r
-        speeds[:, 2] = p.Rw * w[:, 2] + p.Tr * r
-        speeds[:, 3] = p.Rw * w[:, 3] - p.Tr * r
-        self._vx = np.clip(speeds.max(axis=1), self._vx - self.decel_limit * T, self._vx + self.accel_limit * T)
-        has = self._has_prev
-        dw = np.where(has[:, None], (w - self._prev_w) / T, 0.0)
-        dr = np.where(has, (r - self._prev_r) / T, 0.0)
-        self._prev_w[:], self._prev_r[:], has[:] = w, r, True
-        scalars[outputs.STD_S:], vectors[outputs.STD_V:] = np.nan, np.nan  # no covariance: stds and NIS undefined
-        L = p.Lf + p.Lr
-        scalars[0], scalars[1], scalars[2] = self._vx, 0.0, r  # vx, vy, r
-        scalars[3] = (p.Lr * p.m * Y[:, 1] + p.Iz * dr) / (L * c)  # Fyf
-        scalars[4] = (p.Lf * p.m * Y[:, 1] - p.Iz * dr) / L  # Fyr
-        vectors[outputs.OMEGA], vectors[outputs.FX] = w, (Tb + p.Iw * dw) / p.Rw
-        vectors[outputs.SLIP] = slip(self._vx, 0.0, r, w, d, p)
-        return outputs.as_dicts(scalars, vectors, innovation) if out is None else out
+        fastest = max((Rw * w[0] - Lf * r * s) / c + Tf * r, (Rw * w[1] - Lf * r * s) / c - Tf * r,
+                      Rw * w[2] + Tr * r, Rw * w[3] - Tr * r)  # fmt: skip
+        vx[v] = min(max(fastest, vx[v] - decel_limit * T), vx[v] + accel_limit * T)
+        dr = (r - prev_r[v]) / T if has_prev[v] else 0.0
+        for k in range(outputs.STD_S, outputs.N_SCALARS):  # no covariance: stds and NIS undefined
+            scalars[k, v] = np.nan
+        scalars[0, v], scalars[1, v], scalars[2, v] = vx[v], 0.0, r
+        scalars[3, v] = (Lr * prm[_m] * Y[v, 1] + prm[_Iz] * dr) / ((Lf + Lr) * c)  # Fyf
+        scalars[4, v] = (Lf * prm[_m] * Y[v, 1] - prm[_Iz] * dr) / (Lf + Lr)  # Fyr
+        vc = wheel_heading_speeds(vx[v], 0.0, r, d, Lf, Lr, Tf, Tr)[0]
+        for i in range(4):
+            dw = (w[i] - prev_w[v, i]) / T if has_prev[v] else 0.0
+            vectors[outputs.OMEGA, v, i] = w[i]
+            vectors[outputs.FX, v, i] = (Tb[v, i] + prm[_Iw] * dw) / Rw
+            vectors[outputs.SLIP, v, i] = slip_ratio(vc[i], Rw * w[i], prm[_vmin])[0]
+            for k in range(outputs.STD_V, outputs.N_VECTORS):
+                vectors[k, v, i] = np.nan
+            prev_w[v, i] = w[i]
+        prev_r[v], has_prev[v] = r, True
