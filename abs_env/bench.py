@@ -1,7 +1,8 @@
 """Performance benchmarks: ``python -m abs_env.bench plant|estimator|env|rl`` (or ``abs-env bench ...``).
 
 Timings are medians over repeated runs on a warm (compiled) kernel; the machine is shared,
-so compare numbers from one run only.
+so compare numbers from one run only. Every run ends with the machine's speed before and after
+it (:func:`python_loop_s`).
 """
 
 from __future__ import annotations
@@ -134,6 +135,16 @@ def format_env(rows: list[dict]) -> str:
 TARGETS = ("plant", "estimator", "env", "rl")
 
 
+def python_loop_s(count: int = 10**7) -> float:
+    """Seconds that a CPython loop of ``count`` integer additions takes: how fast the machine
+    runs at the moment, to read the tables against (a shared machine's speed changes)."""
+    t0 = time.perf_counter()
+    total = 0
+    for i in range(count):
+        total += i
+    return time.perf_counter() - t0
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="abs-env bench", description="Performance benchmarks (medians).")
     parser.add_argument("target", choices=TARGETS, nargs="?", default="plant")
@@ -143,6 +154,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error("--repeats must be >= 1")
+    before = python_loop_s()
     if args.target == "plant":
         print(format_plant(bench_plant(repeats=args.repeats)))
     elif args.target == "estimator":
@@ -158,6 +170,8 @@ def main(argv: list[str] | None = None) -> None:
         from agents.bench_rl import bench_rl, format_rl
 
         print(format_rl(bench_rl()))
+    print(f"\nMachine speed: a CPython loop of 10^7 integer additions took {before:.2f} s before the benchmark "
+          f"and {python_loop_s():.2f} s after.")
 
 
 if __name__ == "__main__":

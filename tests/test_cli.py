@@ -30,3 +30,14 @@ def test_paper_report_writes_its_files(tmp_path, capsys):
     assert "vx RMSE" in out and "38,569" in out
     for name in ("summary.md", "paper_plant.png", "paper_estimates.png"):
         assert (tmp_path / name).stat().st_size > 1000
+
+
+
+def test_bench_prints_the_machine_speed_beside_its_table(monkeypatch, capsys):
+    from abs_env import bench
+
+    assert bench.python_loop_s(10**6) > 10 * bench.python_loop_s(10**4)  # it times the loop it is given
+    monkeypatch.setattr(bench, "bench_plant", lambda repeats: [])  # the table itself is tested elsewhere
+    monkeypatch.setattr(bench, "python_loop_s", lambda: 1.25)
+    main(["bench", "plant", "--repeats", "1"])
+    assert "10^7 integer additions took 1.25 s before the benchmark and 1.25 s after" in capsys.readouterr().out
