@@ -92,24 +92,27 @@ def _reflect(M, k, piv, c0, c1, r0, r1, w, idx, V):
 
 @njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
 def _upper_inverse(M, c0, transposed, w, X):
-    """:func:`estimators.linalg._upper_inverse` in every lane: ``X = U⁻¹`` (n, n, L).
+    """:func:`estimators.linalg._upper_inverse` in every lane: ``X = U⁻¹`` (n, n, L), written in
+    its upper triangle; the zeros below it stay from the scratch's allocation (nothing else
+    writes there: :func:`estimators.srekf.scratch_arrays`).
 
     ``U`` is read from the upper triangle of ``M[:, c0:c0+n]``, or with ``transposed``
     from the lower triangle of ``M[:n, :n]`` (``U = M[:n, :n]ᵀ``); a view would not be
     contiguous along the lanes, which the vectorised loops need.
     """
-    zero = X.dtype.type(0)
     one = X.dtype.type(1)
     n = X.shape[0]
     for i in range(n - 1, -1, -1):
-        for j in range(n):
-            for l in range(w):
-                X[i, j, l] = zero
-        for k in range(i + 1, n):
+        for k in range(i + 1, n):  # the first term (k = i + 1) covers every j > i: assigned, not added to zero
             r, c = (k, i) if transposed else (i, c0 + k)
-            for j in range(k, n):
-                for l in range(w):
-                    X[i, j, l] += M[r, c, l] * X[k, j, l]
+            if k == i + 1:
+                for j in range(k, n):
+                    for l in range(w):
+                        X[i, j, l] = M[r, c, l] * X[k, j, l]
+            else:
+                for j in range(k, n):
+                    for l in range(w):
+                        X[i, j, l] += M[r, c, l] * X[k, j, l]
         d = (i, i) if transposed else (i, c0 + i)
         for l in range(w):
             X[i, i, l] = one / M[d[0], d[1], l]
@@ -130,10 +133,15 @@ def _predict(w, x, S, A, b, bw, Mw, xp, idx):
                 Mw[i, c, l] = zero
         for l in range(w):
             Mw[i, i, l] = bw[i, l]
-        for j in range(n):
+        for j in range(n):  # the first term assigned, not added to zero (S is upper triangular: k <= j)
+            k = idx[0] if cnt else n
+            if k > j:
+                for l in range(w):
+                    Mw[i, n + j, l] = zero
+                continue
             for l in range(w):
-                Mw[i, n + j, l] = zero
-            for t in range(cnt):
+                Mw[i, n + j, l] = A[i, k, l] * S[k, j, l]
+            for t in range(1, cnt):
                 k = idx[t]
                 if k > j:
                     break
@@ -204,7 +212,8 @@ def structured(w, model, scratch, idx):
 
     ``model = (x, S, A, b, bw, C, dv, y)``, ``scratch = (Mw, Ui, Wt, xp, res, V, nis)``; on
     return ``xp = A x + b`` (the prediction), ``res = y - C xp`` (the innovation) and
-    ``nis`` hold the step's values. ``S`` is read in its upper triangle and written whole.
+    ``nis`` hold the step's values. ``S`` is read and written in its upper triangle (the zeros
+    below it stay from the scratch's allocation: :func:`_upper_inverse`).
     """
     x, S, A, b, bw, C, dv, y = model
     Mw, Ui, Wt, xp, res, V, nis = scratch
