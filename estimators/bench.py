@@ -1,11 +1,13 @@
 """Estimator timings (SPEC §11): ``python -m estimators.bench``.
 
-Every figure is the median over ``repeats`` blocks of back-to-back steps (after a warm-up
-that includes compilation), in µs per vehicle-step, with the counted flops of
-:mod:`estimators.flops` beside it. A step either returns its results in new arrays in a new
-dict (``results`` "new dict") or writes them into the dict of the step before (``out=``,
-"into out"). Targets (2-core CI machine): SR-EKF ≤ 15 µs for one vehicle, ≤ 3 µs per vehicle
-at N = 1024.
+Every figure is the median over ``repeats`` rounds, in µs per vehicle-step, with the counted
+flops of :mod:`estimators.flops` beside it. A round times one block of back-to-back steps of
+every case in turn (after a warm-up step each, which includes compilation), so that all rows'
+medians span the same stretch of time: a shared machine's speed changes from second to second,
+and rows timed one after the other would each see a different part of it. A step either
+returns its results in new arrays in a new dict (``results`` "new dict") or writes them into
+the dict of the step before (``out=``, "into out"). Targets (2-core CI machine): SR-EKF
+≤ 15 µs for one vehicle, ≤ 3 µs per vehicle at N = 1024.
 """
 
 from __future__ import annotations
@@ -28,22 +30,27 @@ def _inputs(N: int):
     return np.full((N, 4), 700.0), y, np.full(N, 0.01)
 
 
-def _median_us(est, N: int, steps: int, repeats: int, into_out: bool) -> float:
+def _block_timer(est, N: int, steps: int, into_out: bool):
+    """After a warm-up step: a function that times ``steps`` back-to-back steps of ``est`` (after
+    one more, untimed), in µs per vehicle-step."""
     Tb, y, d = _inputs(N)
     est.reset(vx0=20.0)
-    first = est.step(Tb, y, d)  # warm-up
+    first = est.step(Tb, y, d)
     out = first if into_out else None
-    times = []
-    for _ in range(repeats):
+
+    def block() -> float:
+        e, a, b, c, o = est, Tb, y, d, out  # locals, as in a user's loop
+        e.step(a, b, c, o)  # untimed: brings this case's arrays back into the caches after the other cases
         t0 = time.perf_counter()
         for _ in range(steps):
-            est.step(Tb, y, d, out)
-        times.append((time.perf_counter() - t0) / (steps * N) * 1e6)
-    return float(np.median(times))
+            e.step(a, b, c, o)
+        return (time.perf_counter() - t0) / (steps * N) * 1e6
+
+    return block
 
 
 def run(repeats: int = 7, variant: str = "observable") -> list[dict]:
-    """Time every estimator; one dict per row (estimator, N, dtype, µs per vehicle-step, flops, target)."""
+    """Time every estimator; one dict per row (estimator, N, dtype, results, µs per vehicle-step, flops, target)."""
     counted = {"SquareRootEKF": flops.count_srekf_step(variant)["total"], "FilterpyEKF": flops.filterpy_ekf_flops(
         p=SquareRootEKF(variant=variant).n_meas), "FilterpyUKF": flops.filterpy_ukf_flops(
         p=SquareRootEKF(variant=variant).n_meas), "ReferenceVelocity": None}  # fmt: skip
@@ -52,16 +59,21 @@ def run(repeats: int = 7, variant: str = "observable") -> list[dict]:
              (SquareRootEKF, 1024, np.float64, 20, False), (SquareRootEKF, 1024, np.float32, 20, False),
              (FilterpyEKF, 1, None, 100, False), (FilterpyUKF, 1, None, 20, False),
              (ReferenceVelocity, 1, None, 2000, False), (ReferenceVelocity, 1024, None, 200, False)]  # fmt: skip
-    rows = []
+    rows, blocks = [], []
     for cls, N, dtype, steps, into_out in cases:
         kwargs = {"variant": variant, "num_vehicles": N}
         if dtype is not None:
             kwargs["dtype"] = dtype
-        est = cls(**kwargs)
+        blocks.append(_block_timer(cls(**kwargs), N, steps, into_out))
         rows.append({"estimator": cls.__name__, "N": N, "dtype": np.dtype(dtype or np.float64).name,
-                     "results": "into out" if into_out else "new dict",
-                     "us_per_vehicle_step": _median_us(est, N, steps, repeats, into_out),
-                     "flops": counted[cls.__name__], "target_us": TARGETS.get((cls.__name__, N))})  # fmt: skip
+                     "results": "into out" if into_out else "new dict", "flops": counted[cls.__name__],
+                     "target_us": TARGETS.get((cls.__name__, N))})  # fmt: skip
+    times = [[] for _ in cases]
+    for _ in range(repeats):
+        for t, block in zip(times, blocks):
+            t.append(block())
+    for row, t in zip(rows, times):
+        row["us_per_vehicle_step"] = float(np.median(t))
     return rows
 
 
