@@ -32,7 +32,6 @@ def test_paper_report_writes_its_files(tmp_path, capsys):
         assert (tmp_path / name).stat().st_size > 1000
 
 
-
 def test_bench_prints_the_machine_speed_beside_its_table(monkeypatch, capsys):
     from abs_env import bench
 
