@@ -52,10 +52,8 @@ class BatchEstimator:
         self.n_meas = VARIANTS[variant]
         self._prm = self.params.packed(self.dt)
         self._input_shapes = tuple((self.num_vehicles,) + shape for shape in INPUT_SHAPES)
-        #: Shapes of the result arrays (:func:`estimators.outputs.shapes`); the last ``out`` a step
-        #: was given and the arrays behind it (:meth:`_results`).
+        #: Shapes of the result arrays (:func:`estimators.outputs.shapes`).
         self._out_shapes = outputs.shapes(self.num_vehicles, self.n_meas)
-        self._out, self._out_arrays = None, ()
 
     @property
     def force_std(self) -> np.ndarray:
@@ -133,13 +131,10 @@ class BatchEstimator:
     def _results(self, out: dict | None) -> tuple:
         """The ``(scalars, vectors, innovation)`` a step writes (:mod:`estimators.outputs`): new
         arrays, or with ``out`` (a dict an earlier step returned) the arrays behind it, checked
-        the first time that dict is given."""
+        (``ValueError`` naming ``out``)."""
         if out is None:
             return tuple(np.empty(shape) for shape in self._out_shapes)
-        if out is not self._out:
-            self._out_arrays = outputs.arrays_of(out, self._out_shapes)
-            self._out = out
-        return self._out_arrays
+        return outputs.arrays_of(out, self._out_shapes)
 
     def step(self, brake_torque, y, steer, out: dict | None = None) -> dict:
         """Advance every vehicle by one period (see :meth:`estimators.SquareRootEKF.step`)."""

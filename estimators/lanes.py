@@ -93,8 +93,7 @@ def _reflect(M, k, piv, c0, c1, r0, r1, w, idx, V):
 @njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
 def _upper_inverse(M, c0, transposed, w, X):
     """:func:`estimators.linalg._upper_inverse` in every lane: ``X = U⁻¹`` (n, n, L), written in
-    its upper triangle; the zeros below it stay from the scratch's allocation (nothing else
-    writes there: :func:`estimators.srekf.scratch_arrays`).
+    its upper triangle only (the zeros below it are the caller's: :func:`structured`).
 
     ``U`` is read from the upper triangle of ``M[:, c0:c0+n]``, or with ``transposed``
     from the lower triangle of ``M[:n, :n]`` (``U = M[:n, :n]ᵀ``); a view would not be
@@ -212,8 +211,10 @@ def structured(w, model, scratch, idx):
 
     ``model = (x, S, A, b, bw, C, dv, y)``, ``scratch = (Mw, Ui, Wt, xp, res, V, nis)``; on
     return ``xp = A x + b`` (the prediction), ``res = y - C xp`` (the innovation) and
-    ``nis`` hold the step's values. ``S`` is read and written in its upper triangle (the zeros
-    below it stay from the scratch's allocation: :func:`_upper_inverse`).
+    ``nis`` hold the step's values. ``S`` is read and written in its upper triangle. Requires
+    zeros below the diagonals of ``S`` and ``Ui``, which are read whole and which nothing here
+    writes there (:func:`_upper_inverse`): a scratch allocated with zeros, as
+    :func:`estimators.srekf.scratch_arrays` does, and an ``S`` copied in by its upper triangle.
     """
     x, S, A, b, bw, C, dv, y = model
     Mw, Ui, Wt, xp, res, V, nis = scratch

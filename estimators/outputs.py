@@ -38,28 +38,39 @@ def empty(N: int, p: int) -> tuple:
     return tuple(np.empty(shape) for shape in shapes(N, p))
 
 
+def out_error(shapes: tuple, problem: str) -> ValueError:
+    """The error for an ``out`` whose arrays are not result arrays of ``shapes`` (:func:`shapes`)."""
+    return ValueError(f"out must be a dict returned by step() of an estimator whose results have the shapes "
+                      f"{list(shapes)} (the same num_vehicles and number of innovations): {problem}")
+
+
 def arrays_of(out: dict, shapes: tuple) -> tuple:
     """The ``(scalars, vectors, innovation)`` that ``out``, a dictionary of :func:`as_dicts`, views.
 
     Raises:
-        ValueError: ``out`` is not such a dictionary, or its arrays do not have ``shapes``
-            (:func:`shapes`) or are not writeable C-contiguous float64.
+        ValueError (:func:`out_error`): ``out`` is not such a dictionary, or its arrays do not
+            have ``shapes`` or are not writeable C-contiguous float64.
     """
+    if not isinstance(out, dict):
+        raise out_error(shapes, f"got {type(out).__name__}")
     try:
         arrays = out["vx"].base, out["omega"].base, out["innovation"]
-    except (TypeError, KeyError, IndexError, AttributeError):
-        arrays = ()
-    if len(arrays) != 3 or not all(isinstance(a, np.ndarray) and a.shape == shape and a.dtype == np.float64
-                                   and a.flags.c_contiguous and a.flags.writeable
-                                   for a, shape in zip(arrays, shapes)):  # fmt: skip
-        if not isinstance(out, dict):
-            got = type(out).__name__
-        elif arrays:
-            got = f"a dict viewing arrays of shapes {[getattr(a, 'shape', None) for a in arrays]}"
+    except (KeyError, AttributeError):
+        raise out_error(shapes, "this dict lacks the vx, omega or innovation array of a step") from None
+    for name, a, shape in zip(("vx", "omega", "innovation"), arrays, shapes):
+        if not isinstance(a, np.ndarray):
+            problem = f"its {name} is not a view of a step's result array"
+        elif a.shape != shape:
+            problem = f"the array behind its {name} has shape {a.shape}"
+        elif a.dtype != np.float64:
+            problem = f"the array behind its {name} is {a.dtype}, not float64"
+        elif not a.flags.c_contiguous:
+            problem = f"the array behind its {name} is not C-contiguous"
+        elif not a.flags.writeable:
+            problem = f"the array behind its {name} is read-only"
         else:
-            got = "a dict without the vx, omega and innovation arrays of a step"
-        raise ValueError(f"out must be a dict returned by step() of an estimator with the same num_vehicles and "
-                         f"variant (result arrays of shapes {list(shapes)}), got {got}")
+            continue
+        raise out_error(shapes, problem)
     return arrays
 
 

@@ -142,10 +142,10 @@ def _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf, ibuf):
                 for j in range(i, n):
                     Sl[i, j, l] = S[v0 + l, i, j]
         lanes.structured(w, model, scratch, ibuf)
-        for i in range(n):
+        for i in range(n):  # the upper triangle: the zeros below it stay (see lanes.structured)
             for l in range(w):
                 X[v0 + l, i] = x[i, l]
-                for j in range(n):
+                for j in range(i, n):
                     S[v0 + l, i, j] = Sl[i, j, l]
         for l in range(w):
             v = v0 + l
@@ -171,18 +171,37 @@ LANES_MIN_BATCH = 8
 
 def scratch_arrays(N: int, p: int, dtype) -> tuple:
     """The scratch arrays that :func:`step_kernel`'s kernel for a batch of ``N`` takes last:
-    ``(buf,)`` (one vehicle at a time) or ``(buf, ibuf)`` (lane blocks), one row per thread chunk."""
+    ``(buf,)`` (one vehicle at a time) or ``(buf, ibuf)`` (lane blocks), one row per thread chunk.
+    Zeroed: the kernels rely on the zeros that nothing overwrites (the model's, and those below
+    the lane blocks' triangles: :func:`estimators.lanes.structured`)."""
     if N < LANES_MIN_BATCH:
         return (np.zeros((1, scratch_size(p)), dtype),)
     chunks = min(chunks_for(N), -(-N // lanes.LANES))
     return np.zeros((chunks, lanes.workspace_size(N_STATE, p)), dtype), np.zeros((chunks, 2 * N_STATE), np.int64)
 
 
+#: The step kernels' code for result arrays whose shapes are not those of the estimator's results.
+BAD_RESULTS = 7
+
+
+@njit(cache=True, **NO_REFCOUNT)
+def _results_fit(scalars, vectors, inn, N, scratch_length, scratch_length_for_p):
+    """Whether the result arrays have the shapes of :func:`estimators.outputs.shapes` for ``N``
+    vehicles and ``p = inn.shape[1]`` measurements, ``p`` being the one the scratch was sized
+    for (``scratch_length == scratch_length_for_p``; the length grows with ``p``)."""
+    return (scalars.shape[0] == outputs.N_SCALARS and scalars.shape[1] == N and vectors.shape[0] == outputs.N_VECTORS
+            and vectors.shape[1] == N and vectors.shape[2] == 4 and inn.shape[0] == N
+            and scratch_length == scratch_length_for_p)  # fmt: skip
+
+
 @njit(cache=True, **NO_REFCOUNT)
 def _step_one_by_one(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf):
-    """Check the inputs (returns :func:`_check_inputs`'s code, nothing updated if not 0), then step
-    every vehicle one at a time (batches below :data:`LANES_MIN_BATCH`); results into the
-    arrays of :func:`estimators.outputs.empty`, ``inn.shape[1]`` being the number of measurements."""
+    """Check the result arrays (:data:`BAD_RESULTS`) and the inputs (:func:`_check_inputs`'s
+    code), nothing updated unless both pass (0), then step every vehicle one at a time (batches
+    below :data:`LANES_MIN_BATCH`); results into the arrays of :func:`estimators.outputs.empty`,
+    ``inn.shape[1]`` being the number of measurements."""
+    if not _results_fit(scalars, vectors, inn, X.shape[0], buf.shape[1], scratch_size(inn.shape[1])):
+        return BAD_RESULTS
     bad = _check_inputs(Tb, Y, steer, X.shape[0])
     if bad == 0:
         _run_range(0, X.shape[0], X, S, Tb, Y, steer, prm, inn.shape[1], (scalars, vectors, inn), buf[0])
@@ -192,6 +211,8 @@ def _step_one_by_one(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf):
 @njit(cache=True, **NO_REFCOUNT)
 def _step_in_lanes(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, ibuf):
     """:func:`_step_one_by_one` in lane blocks, over ``buf.shape[0]`` threads' chunks (1: on this thread)."""
+    if not _results_fit(scalars, vectors, inn, X.shape[0], buf.shape[1], lanes.workspace_size(N_STATE, inn.shape[1])):
+        return BAD_RESULTS
     bad = _check_inputs(Tb, Y, steer, X.shape[0])
     p, res = inn.shape[1], (scalars, vectors, inn)
     if bad == 0 and buf.shape[0] == 1:
@@ -245,6 +266,7 @@ class SquareRootEKF(BatchEstimator):
         if self.dtype not in (np.float32, np.float64):
             raise ValueError(f"dtype must be float32 or float64, got {dtype!r}")
         self._step = step_kernel(self.num_vehicles)
+        self._out, self._out_arrays = None, ()  # the last out given to step, and the arrays behind it
         self.reset()
         # the kernel's trailing arguments: state, factor, parameters, scratch (the arrays are updated in place)
         self._state = (self._X, self._S, self._prm) + scratch_arrays(self.num_vehicles, self.n_meas, self.dtype)
@@ -284,11 +306,14 @@ class SquareRootEKF(BatchEstimator):
             y: (N, 7) measurements at the new time: ax, ay [m/s^2], r [rad/s], wheel spins
                 fl, fr, rl, rr [rad/s].
             steer: (N,) front road-wheel angle [rad], > 0 left.
-            out: a dict that an earlier step of this estimator (or of one with the same
-                ``num_vehicles`` and ``variant``) returned, unchanged: its arrays are overwritten
+            out: a dict that an earlier step returned, of this estimator or of another whose
+                results have the same shapes (the same ``num_vehicles`` and number of
+                innovations, for the filters the same ``variant``): its arrays are overwritten
                 with this step's results and it is returned, instead of new arrays in a new dict
-                (for one vehicle, its three arrays and 19 views take about a third of the step:
-                ``abs-env bench estimator --split``).
+                (for one vehicle, those three arrays and 19 views take about a third of the
+                step: ``abs-env bench estimator --split``). The values the step writes are the
+                arrays the dict held when it was returned: a value replaced in the dict since
+                is not written.
 
         Returns:
             dict with ``vx, vy`` [m/s], ``r`` [rad/s], ``omega`` (N,4) [rad/s], ``Fx`` (N,4)
@@ -300,19 +325,28 @@ class SquareRootEKF(BatchEstimator):
             steps do not overwrite them.
 
         Raises:
-            ValueError: an input of wrong shape or not finite, or an ``out`` that no such step
-                returned (nothing is updated then).
+            ValueError: an input of wrong shape or not finite, or an ``out`` whose arrays are
+                not writeable result arrays of this estimator's shapes
+                (:func:`estimators.outputs.arrays_of`); nothing is updated then.
         """
         if out is None:  # the results, fresh every step (BatchEstimator._results, unrolled)
             shape_s, shape_v, shape_i = self._out_shapes
             res = np.empty(shape_s), np.empty(shape_v), np.empty(shape_i)
+        elif out is self._out:  # checked when first given; since then the kernel checks the shapes
+            res = self._out_arrays
         else:
-            res = self._results(out)
+            res = self._out_arrays = self._results(out)
+            self._out = out
         try:  # C-contiguous float64 arrays of the right dimensions go in as they are: the kernel checks the rest
             bad = self._step(brake_torque, y, steer, *res, *self._state)
         except TypeError:  # any other form (compile_closed): converted, or rejected, by _inputs
+            if out is not None:  # or out's arrays changed since it was checked (made read-only, say): rejected
+                res = self._out_arrays = self._results(out)
             Tb, Y, d = self._inputs(brake_torque, y, steer, False)
             bad = self._step(Tb, Y, d, *res, *self._state)
+        if bad == BAD_RESULTS:  # out's arrays reshaped in place since it was checked
+            self._out = None
+            raise outputs.out_error(self._out_shapes, "its arrays have been reshaped since it was first given")
         if bad:
             name = INPUT_NAMES[(bad - 1) % 3]
             if bad <= 3:

@@ -95,29 +95,36 @@ def _flat(out):
 @pytest.mark.parametrize("cls,N", [(E.SquareRootEKF, 1), (E.SquareRootEKF, 16), (E.FilterpyEKF, 2),
                                    (E.FilterpyUKF, 2), (E.ReferenceVelocity, 2)])  # fmt: skip
 def test_step_with_out_overwrites_that_dict_with_what_a_new_dict_would_hold(cls, N):
-    """``step(..., out=d)`` returns ``d`` itself, its arrays (the same objects) holding exactly what
-    a step without ``out`` gives; other dicts keep their values."""
+    """``step(..., out=d)`` returns ``d`` itself, holding exactly what a step without ``out``
+    gives; other dicts keep their values."""
     fresh, into = cls(num_vehicles=N), cls(num_vehicles=N)
     Tb, y = np.full((N, 4), 600.0), np.tile([-5.0, 1.0, 0.05, 58.0, 59.0, 57.0, 58.5], (N, 1))
     for est in (fresh, into):
         est.reset(vx0=20.0 + np.arange(N))
     out = into.step(Tb, y, np.full(N, 0.02))
     other = fresh.step(Tb, y, np.full(N, 0.02))
-    arrays, kept = _flat(out), {k: v.copy() for k, v in _flat(other).items()}
+    kept = {k: v.copy() for k, v in _flat(other).items()}
     for k in range(3):
         ref = fresh.step(Tb * (1 + k), y * (1 - 0.05 * k), np.zeros(N))
         assert into.step(Tb * (1 + k), y * (1 - 0.05 * k), np.zeros(N), out=out) is out
-        now = _flat(out)
         for key, value in _flat(ref).items():
-            assert now[key] is arrays[key], key
-            np.testing.assert_array_equal(value, now[key], err_msg=key)
+            np.testing.assert_array_equal(value, _flat(out)[key], err_msg=key)
     for key, value in _flat(other).items():
         np.testing.assert_array_equal(value, kept[key], err_msg=key)
 
 
-def test_step_rejects_an_out_that_no_such_step_returned():
-    est = E.SquareRootEKF(num_vehicles=2)
-    est.reset(vx0=20.0)
+def _assert_out_error(step, out, what):
+    with pytest.raises(ValueError) as error:
+        step(out=out)
+    assert re.search(r"out must be a dict returned by step\(\).*\(2, 13\)", str(error.value)), what
+
+
+@pytest.mark.filterwarnings("ignore::scipy.linalg.LinAlgWarning")
+@pytest.mark.parametrize("cls", [E.SquareRootEKF, E.FilterpyEKF])
+def test_step_rejects_an_out_that_no_such_step_returned(cls):
+    est, twin = cls(num_vehicles=2), cls(num_vehicles=2)  # the twin is given no bad out
+    for e in (est, twin):
+        e.reset(vx0=20.0)
     args = np.full((2, 4), 600.0), np.tile([-5.0, 1.0, 0.05, 58.0, 59.0, 57.0, 58.5], (2, 1)), np.zeros(2)
     out = est.step(*args)
     popped = dict(out)
@@ -129,13 +136,74 @@ def test_step_rejects_an_out_that_no_such_step_returned():
            "no covariance": E.ReferenceVelocity(num_vehicles=2).step(*args),
            "copies": {k: (v.copy() if k != "std" else v) for k, v in out.items()}, "no innovation": popped,
            "read-only": read_only, "a list": [out]}  # fmt: skip
-    x_before = est.x
     for what, value in bad.items():
-        with pytest.raises(ValueError) as error:
-            est.step(*args, out=value)
-        assert re.search(r"out must be a dict returned by step\(\).*\(2, 13\)", str(error.value)), what
-    np.testing.assert_array_equal(est.x, x_before)  # nothing updated
+        _assert_out_error(lambda **kw: est.step(*args, **kw), value, what)
+    twin.step(*args)
+    twin.step(*args)
     assert est.step(*args, out=out) is out
+    np.testing.assert_array_equal(out["vx"], twin.step(*args)["vx"])  # nothing updated by the rejected steps
+
+
+@pytest.mark.parametrize("N", [2, 16])
+def test_step_rejects_an_out_whose_arrays_changed_since_it_was_given(N):
+    """A dict's arrays are checked when it is first given and by the kernel every step after:
+    one reshaped or made read-only in place is rejected, nothing written out of its bounds."""
+    est = E.SquareRootEKF(num_vehicles=N)
+    est.reset(vx0=20.0)
+    args = np.full((N, 4), 600.0), np.tile([-5.0, 1.0, 0.05, 58.0, 59.0, 57.0, 58.5], (N, 1)), np.zeros(N)
+    changes = {"scalars reshaped": lambda o: setattr(o["vx"].base, "shape", (1, 11 * N)),
+               "innovation reshaped": lambda o: setattr(o["innovation"], "shape", (13 * N, 1)),
+               "vectors read-only": lambda o: setattr(o["Fx"].base.flags, "writeable", False)}  # fmt: skip
+    for what, change in changes.items():
+        out = est.step(*args, out=est.step(*args))
+        x_before = est.x
+        change(out)
+        with pytest.raises(ValueError, match=r"out must be a dict returned by step\(\)") as error:
+            est.step(*args, out=out)
+        assert f"({N}, 13)" in str(error.value), what
+        np.testing.assert_array_equal(est.x, x_before, err_msg=what)
+
+
+def _reference_velocity_in_numpy(est, Tb, y, steer, state):
+    """ReferenceVelocity's step written with numpy on the batch: vx, Fx, Fyf, Fyr, slip; ``state``
+    is ``[vx, previous omega, previous r, has previous]``, updated."""
+    p, T = est.params, est.dt
+    vx, prev_w, prev_r, has = state
+    r, w = y[:, 2], y[:, 3:7]
+    c, s = np.cos(steer), np.sin(steer)
+    speeds = np.stack([(p.Rw * w[:, 0] - p.Lf * r * s) / c + p.Tf * r, (p.Rw * w[:, 1] - p.Lf * r * s) / c - p.Tf * r,
+                       p.Rw * w[:, 2] + p.Tr * r, p.Rw * w[:, 3] - p.Tr * r], axis=1)  # fmt: skip
+    vx = np.clip(speeds.max(axis=1), vx - est.decel_limit * T, vx + est.accel_limit * T)
+    dw = np.where(has[:, None], (w - prev_w) / T, 0.0)
+    dr = np.where(has, (r - prev_r) / T, 0.0)
+    state[:] = vx, w.copy(), r.copy(), np.ones_like(has)
+    L = p.Lf + p.Lr
+    return {"vx": vx, "Fx": (Tb + p.Iw * dw) / p.Rw, "Fyf": (p.Lr * p.m * y[:, 1] + p.Iz * dr) / (L * c),
+            "Fyr": (p.Lf * p.m * y[:, 1] - p.Iz * dr) / L, "slip": E.slip(vx, 0.0, r, w, steer, p)}  # fmt: skip
+
+
+def test_reference_velocity_equals_its_formulas_written_in_numpy():
+    """The compiled step against the same formulas on the batch, through braking, release,
+    steering, both slope limits and a reset of some vehicles (whose first step has no
+    finite differences)."""
+    N = 5
+    rng = np.random.default_rng(3)
+    est = E.ReferenceVelocity(num_vehicles=N, decel_limit=4.0, accel_limit=1.0)
+    vx0 = 20.0 + rng.standard_normal(N)
+    est.reset(vx0=vx0)
+    state = [vx0, np.zeros((N, 4)), np.zeros(N), np.zeros(N, dtype=bool)]
+    wheels = 20.0 / 0.33 + np.cumsum(rng.normal(-0.5, 1.5, (40, N, 4)), axis=0)  # falls and jumps: both limits
+    for k in range(40):
+        if k == 20:
+            est.reset(vx0=[15.0, 16.0], indices=np.array([1, 3]))
+            state[0][[1, 3]], state[3][[1, 3]] = [15.0, 16.0], False
+        Tb = np.abs(rng.normal(800.0, 300.0, (N, 4)))
+        y = np.column_stack([rng.normal(-5.0, 1.0, N), rng.normal(0.0, 2.0, N), rng.normal(0.0, 0.1, N), wheels[k]])
+        steer = rng.normal(0.0, 0.05, N)
+        out, ref = est.step(Tb, y, steer), _reference_velocity_in_numpy(est, Tb, y, steer, state)
+        for key, value in ref.items():
+            np.testing.assert_allclose(out[key], value, rtol=1e-13, atol=1e-9, err_msg=f"{key}, step {k}")
+    assert est.step(Tb, y, steer, out=out) is out
 
 
 def test_reference_velocity_follows_fastest_wheel_with_limited_slope():
