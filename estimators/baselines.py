@@ -194,15 +194,14 @@ class ReferenceVelocity(BatchEstimator):
     def step(self, brake_torque, y, steer, out: dict | None = None) -> dict:
         """Advance every vehicle by one period; arguments and result as :meth:`estimators.SquareRootEKF.step`."""
         Tb, Y, d = self._inputs(brake_torque, y, steer)
-        res = self._results(out)
+        scalars, vectors, innovation = self._results(out)  # no innovation: an (N, 0) array
         _reference_step(Tb, Y, d, self._prm, self.decel_limit, self.accel_limit, self._vx, self._prev_w,
-                        self._prev_r, self._has_prev, *res)  # fmt: skip
-        return outputs.as_dicts(*res) if out is None else out
+                        self._prev_r, self._has_prev, scalars, vectors)  # fmt: skip
+        return outputs.as_dicts(scalars, vectors, innovation) if out is None else out
 
 
 @njit(cache=True, **NO_REFCOUNT)
-def _reference_step(Tb, Y, steer, prm, decel_limit, accel_limit, vx, prev_w, prev_r, has_prev, scalars, vectors,
-                    innovation):  # fmt: skip
+def _reference_step(Tb, Y, steer, prm, decel_limit, accel_limit, vx, prev_w, prev_r, has_prev, scalars, vectors):
     """:meth:`ReferenceVelocity.step` for every vehicle: its state ``vx``, ``prev_w``, ``prev_r``
     and ``has_prev`` updated in place, results into the arrays of :func:`estimators.outputs.empty`."""
     T, Lf, Lr, Tf, Tr, Rw = prm[_T], prm[_Lf], prm[_Lr], prm[_Tf], prm[_Tr], prm[_Rw]

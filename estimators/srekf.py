@@ -185,13 +185,12 @@ BAD_RESULTS = 7
 
 
 @njit(cache=True, **NO_REFCOUNT)
-def _results_fit(scalars, vectors, inn, N, scratch_length, scratch_length_for_p):
+def _results_fit(scalars, vectors, inn, N):
     """Whether the result arrays have the shapes of :func:`estimators.outputs.shapes` for ``N``
-    vehicles and ``p = inn.shape[1]`` measurements, ``p`` being the one the scratch was sized
-    for (``scratch_length == scratch_length_for_p``; the length grows with ``p``)."""
+    vehicles and ``inn.shape[1]`` measurements (the callers check that number against their
+    scratch, whose length grows with it)."""
     return (scalars.shape[0] == outputs.N_SCALARS and scalars.shape[1] == N and vectors.shape[0] == outputs.N_VECTORS
-            and vectors.shape[1] == N and vectors.shape[2] == 4 and inn.shape[0] == N
-            and scratch_length == scratch_length_for_p)  # fmt: skip
+            and vectors.shape[1] == N and vectors.shape[2] == 4 and inn.shape[0] == N)  # fmt: skip
 
 
 @njit(cache=True, **NO_REFCOUNT)
@@ -200,7 +199,7 @@ def _step_one_by_one(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf):
     code), nothing updated unless both pass (0), then step every vehicle one at a time (batches
     below :data:`LANES_MIN_BATCH`); results into the arrays of :func:`estimators.outputs.empty`,
     ``inn.shape[1]`` being the number of measurements."""
-    if not _results_fit(scalars, vectors, inn, X.shape[0], buf.shape[1], scratch_size(inn.shape[1])):
+    if not (_results_fit(scalars, vectors, inn, X.shape[0]) and buf.shape[1] == scratch_size(inn.shape[1])):
         return BAD_RESULTS
     bad = _check_inputs(Tb, Y, steer, X.shape[0])
     if bad == 0:
@@ -211,7 +210,8 @@ def _step_one_by_one(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf):
 @njit(cache=True, **NO_REFCOUNT)
 def _step_in_lanes(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, ibuf):
     """:func:`_step_one_by_one` in lane blocks, over ``buf.shape[0]`` threads' chunks (1: on this thread)."""
-    if not _results_fit(scalars, vectors, inn, X.shape[0], buf.shape[1], lanes.workspace_size(N_STATE, inn.shape[1])):
+    fit = _results_fit(scalars, vectors, inn, X.shape[0])
+    if not (fit and buf.shape[1] == lanes.workspace_size(N_STATE, inn.shape[1])):
         return BAD_RESULTS
     bad = _check_inputs(Tb, Y, steer, X.shape[0])
     p, res = inn.shape[1], (scalars, vectors, inn)
