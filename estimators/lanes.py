@@ -28,8 +28,15 @@ from .linalg import _FAST
 #: arrays to stay in the core's cache.
 LANES = 64
 
+#: The kernels' compilation: a division by zero gives inf or NaN (numpy's rule) instead of
+#: raising, so that a loop with a division vectorises (no check of every divisor). No divisor
+#: here is zero: reflector scales are taken only where the row is nonzero, and the triangles'
+#: diagonals and ``dv`` are positive for the positive noise levels that
+#: :class:`estimators.params.EstimatorParams` requires.
+_KERNEL = {"cache": True, "fastmath": _FAST, "error_model": "numpy", **NO_REFCOUNT}
 
-@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
+
+@njit(**_KERNEL)
 def _nonzero_columns(M, k, c0, c1, w, idx):
     """The columns ``c`` in ``[c0, c1)`` where ``M[k, c, :w]`` has a nonzero lane, into ``idx``; returns their count."""
     zero = M.dtype.type(0)
@@ -44,7 +51,7 @@ def _nonzero_columns(M, k, c0, c1, w, idx):
     return cnt
 
 
-@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
+@njit(**_KERNEL)
 def _reflect(M, k, piv, c0, c1, r0, r1, w, idx, V):
     """:func:`estimators.linalg._reflect` (sparse) in every lane; ``V`` (4, L) scratch.
 
@@ -90,7 +97,7 @@ def _reflect(M, k, piv, c0, c1, r0, r1, w, idx, V):
             M[k, c, l] = zero
 
 
-@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
+@njit(**_KERNEL)
 def _upper_inverse(M, c0, transposed, w, X):
     """:func:`estimators.linalg._upper_inverse` in every lane: ``X = U⁻¹`` (n, n, L), written in
     its upper triangle only (the zeros below it are the caller's: :func:`structured`).
@@ -120,16 +127,17 @@ def _upper_inverse(M, c0, transposed, w, X):
                 X[i, j, l] = -X[i, j, l] * X[i, i, l]
 
 
-@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
+@njit(**_KERNEL)
 def _predict(w, x, S, A, b, bw, Mw, xp, idx):
-    """``Mw = [Bw, A S]`` and ``xp = A x + b``; ``S`` is read in its upper triangle."""
+    """``Mw = [Bw, A S]`` and ``xp = A x + b``; ``S`` is read in its upper triangle.
+
+    Only the diagonal of ``Bw`` is written: the rest of ``Mw[:, :n]`` must be zero already,
+    as :func:`structured` leaves it (and as a scratch allocated with zeros starts).
+    """
     zero = x.dtype.type(0)
     n = x.shape[0]
     for i in range(n):
         cnt = _nonzero_columns(A, i, 0, n, w, idx)
-        for c in range(n):
-            for l in range(w):
-                Mw[i, c, l] = zero
         for l in range(w):
             Mw[i, i, l] = bw[i, l]
         for j in range(n):  # the first term assigned, not added to zero (S is upper triangular: k <= j)
@@ -154,7 +162,7 @@ def _predict(w, x, S, A, b, bw, Mw, xp, idx):
                 xp[i, l] += A[i, k, l] * x[k, l]
 
 
-@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
+@njit(**_KERNEL)
 def _information_rows(w, C, dv, y, xp, Ui, Wt, res, V):
     """``Wt = [[U⁻ᵀ, (Dv⁻¹ C)ᵀ], [0, (Dv⁻¹ res)ᵀ]]`` with the innovation ``res = y - C xp``."""
     zero = Wt.dtype.type(0)
@@ -184,7 +192,7 @@ def _information_rows(w, C, dv, y, xp, Ui, Wt, res, V):
             Wt[n, j, l] = zero
 
 
-@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
+@njit(**_KERNEL)
 def _finish(w, Wt, xp, x, S, nis):
     """From the triangularised ``Wt``: ``S = Ra⁻¹``, ``x = xp + S z1``, ``nis = |z2|²``."""
     n = x.shape[0]
@@ -205,7 +213,7 @@ def _finish(w, Wt, xp, x, S, nis):
             nis[l] += Wt[n, i, l] * Wt[n, i, l]
 
 
-@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
+@njit(**_KERNEL)
 def structured(w, model, scratch, idx):
     """One structured step of lanes ``[0, w)`` in place: ``x``, ``S`` become ``x[k+1]``, ``S[k+1]``.
 
@@ -213,8 +221,10 @@ def structured(w, model, scratch, idx):
     return ``xp = A x + b`` (the prediction), ``res = y - C xp`` (the innovation) and
     ``nis`` hold the step's values. ``S`` is read and written in its upper triangle. Requires
     zeros below the diagonals of ``S`` and ``Ui``, which are read whole and which nothing here
-    writes there (:func:`_upper_inverse`): a scratch allocated with zeros, as
-    :func:`estimators.srekf.scratch_arrays` does, and an ``S`` copied in by its upper triangle.
+    writes there (:func:`_upper_inverse`), and zeros in ``Mw[:, :n]`` off its diagonal: the
+    first QR leaves ``Mw[i, :n+i]`` zero (each reflector zeroes its row left of its pivot, and
+    the later ones act on the rows above it only). So a scratch allocated with zeros,
+    as :func:`estimators.srekf.scratch_arrays` does, and an ``S`` copied in by its upper triangle.
     """
     x, S, A, b, bw, C, dv, y = model
     Mw, Ui, Wt, xp, res, V, nis = scratch
@@ -228,6 +238,17 @@ def structured(w, model, scratch, idx):
     for j in range(n):
         _reflect(Wt, j, j, n, n + p, j + 1, n + 1, w, idx, V)
     _finish(w, Wt, xp, x, S, nis)
+
+
+@njit(**_KERNEL)
+def step_block(w, model, scratch, idx):
+    """:func:`structured` for lanes ``[0, w)``. A full block passes the constant :data:`LANES`
+    itself, for which numba compiles :func:`structured` apart (a literal argument): every
+    lane loop then has a length that the compiler knows, and it unrolls them whole."""
+    if w == LANES:
+        structured(LANES, model, scratch, idx)
+    else:
+        structured(w, model, scratch, idx)
 
 
 @njit(cache=True)

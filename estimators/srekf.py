@@ -125,7 +125,7 @@ def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf):
 
 @njit(cache=True, **NO_REFCOUNT)
 def _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf, ibuf):
-    """:func:`_run_range` in blocks of :data:`estimators.lanes.LANES` vehicles (:func:`estimators.lanes.structured`)."""
+    """:func:`_run_range` in blocks of :data:`estimators.lanes.LANES` vehicles (:func:`estimators.lanes.step_block`)."""
     n = N_STATE
     model, scratch = lanes.carve(buf, n, p)
     x, Sl, A, b, bw, C, dv, y = model
@@ -141,7 +141,7 @@ def _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf, ibuf):
                 x[i, l] = X[v0 + l, i]
                 for j in range(i, n):
                     Sl[i, j, l] = S[v0 + l, i, j]
-        lanes.structured(w, model, scratch, ibuf)
+        lanes.step_block(w, model, scratch, ibuf)
         for i in range(n):  # the upper triangle: the zeros below it stay (see lanes.structured)
             for l in range(w):
                 X[v0 + l, i] = x[i, l]
