@@ -11,9 +11,9 @@ passed as their diagonals ``bw`` and ``dv``.
 
 Shapes (``n`` states, ``p`` measurements, ``L`` = :data:`LANES`, ``w <= L`` lanes used):
 the model ``x`` (n, L), ``S`` (n, n, L), ``A`` (n, n, L), ``b`` (n, L), ``bw`` (n, L),
-``C`` (p, n, L), ``dv`` (p, L), ``y`` (p, L); the scratch ``Mw`` (n, 2n, L), ``Ui``
-(n, n, L), ``Wt`` (n+1, n+p, L), ``xp`` (n, L), ``res`` (p, L), ``V`` (4, L), ``nis`` (L,)
-(see :func:`carve`) and the integer ``idx`` (2n).
+``C`` (p, n, L), ``dv`` (p, L), ``y`` (p, L); the scratch ``Mw`` (n, 2n, L), ``Wt``
+(n+1, n+p, L), ``xp`` (n, L), ``res`` (p, L), ``V`` (4, L), ``nis`` (L,) (see
+:func:`carve`) and the integer ``idx`` (2n).
 """
 
 from __future__ import annotations
@@ -98,33 +98,35 @@ def _reflect(M, k, piv, c0, c1, r0, r1, w, idx, V):
 
 
 @njit(**_KERNEL)
-def _upper_inverse(M, c0, transposed, w, X):
-    """:func:`estimators.linalg._upper_inverse` in every lane: ``X = U⁻¹`` (n, n, L), written in
-    its upper triangle only (the zeros below it are the caller's: :func:`structured`).
+def _upper_inverse(M, c0, transposed, w, X, into_transposed, n):
+    """:func:`estimators.linalg._upper_inverse` in every lane: ``X = U⁻¹`` (``n × n`` upper
+    triangular, lanes last), written in its upper triangle only (the zeros below it are the
+    caller's: :func:`structured`); with ``into_transposed``, ``X[:n, :n] = U⁻ᵀ`` in its lower
+    triangle instead.
 
     ``U`` is read from the upper triangle of ``M[:, c0:c0+n]``, or with ``transposed``
     from the lower triangle of ``M[:n, :n]`` (``U = M[:n, :n]ᵀ``); a view would not be
     contiguous along the lanes, which the vectorised loops need.
     """
     one = X.dtype.type(1)
-    n = X.shape[0]
     for i in range(n - 1, -1, -1):
         for k in range(i + 1, n):  # the first term (k = i + 1) covers every j > i: assigned, not added to zero
             r, c = (k, i) if transposed else (i, c0 + k)
-            if k == i + 1:
-                for j in range(k, n):
+            for j in range(k, n):
+                a, b, e, f = (j, i, j, k) if into_transposed else (i, j, k, j)  # X[a, b] (+)= U[i, k] X[e, f]
+                if k == i + 1:
                     for l in range(w):
-                        X[i, j, l] = M[r, c, l] * X[k, j, l]
-            else:
-                for j in range(k, n):
+                        X[a, b, l] = M[r, c, l] * X[e, f, l]
+                else:
                     for l in range(w):
-                        X[i, j, l] += M[r, c, l] * X[k, j, l]
+                        X[a, b, l] += M[r, c, l] * X[e, f, l]
         d = (i, i) if transposed else (i, c0 + i)
         for l in range(w):
             X[i, i, l] = one / M[d[0], d[1], l]
         for j in range(i + 1, n):
+            a, b = (j, i) if into_transposed else (i, j)
             for l in range(w):
-                X[i, j, l] = -X[i, j, l] * X[i, i, l]
+                X[a, b, l] = -X[a, b, l] * X[i, i, l]
 
 
 @njit(**_KERNEL)
@@ -163,16 +165,13 @@ def _predict(w, x, S, A, b, bw, Mw, xp, idx):
 
 
 @njit(**_KERNEL)
-def _information_rows(w, C, dv, y, xp, Ui, Wt, res, V):
-    """``Wt = [[U⁻ᵀ, (Dv⁻¹ C)ᵀ], [0, (Dv⁻¹ res)ᵀ]]`` with the innovation ``res = y - C xp``."""
+def _information_rows(w, C, dv, y, xp, Wt, res, V):
+    """``Wt = [[U⁻ᵀ, (Dv⁻¹ C)ᵀ], [0, (Dv⁻¹ res)ᵀ]]`` with the innovation ``res = y - C xp``;
+    ``U⁻ᵀ`` is in place already (:func:`_upper_inverse`)."""
     zero = Wt.dtype.type(0)
     one = Wt.dtype.type(1)
     n = xp.shape[0]
     p = y.shape[0]
-    for j in range(n):
-        for i in range(n):
-            for l in range(w):
-                Wt[j, i, l] = Ui[i, j, l]
     for i in range(p):
         for l in range(w):
             res[i, l] = y[i, l]
@@ -197,7 +196,7 @@ def _finish(w, Wt, xp, x, S, nis):
     """From the triangularised ``Wt``: ``S = Ra⁻¹``, ``x = xp + S z1``, ``nis = |z2|²``."""
     n = x.shape[0]
     p = Wt.shape[1] - n
-    _upper_inverse(Wt, 0, True, w, S)
+    _upper_inverse(Wt, 0, True, w, S, False, n)
     for i in range(n):
         for l in range(w):
             x[i, l] = S[i, i, l] * Wt[n, i, l]
@@ -217,24 +216,24 @@ def _finish(w, Wt, xp, x, S, nis):
 def structured(w, model, scratch, idx):
     """One structured step of lanes ``[0, w)`` in place: ``x``, ``S`` become ``x[k+1]``, ``S[k+1]``.
 
-    ``model = (x, S, A, b, bw, C, dv, y)``, ``scratch = (Mw, Ui, Wt, xp, res, V, nis)``; on
+    ``model = (x, S, A, b, bw, C, dv, y)``, ``scratch = (Mw, Wt, xp, res, V, nis)``; on
     return ``xp = A x + b`` (the prediction), ``res = y - C xp`` (the innovation) and
-    ``nis`` hold the step's values. ``S`` is read and written in its upper triangle. Requires
-    zeros below the diagonals of ``S`` and ``Ui``, which are read whole and which nothing here
-    writes there (:func:`_upper_inverse`), and zeros in ``Mw[:, :n]`` off its diagonal: the
+    ``nis`` hold the step's values. ``S`` is read and written in its upper triangle only, and
+    ``Wt[:n, :n]`` in its lower (:func:`_upper_inverse`; the second QR changes each reflector's
+    pivot column below its row). Requires zeros in ``Mw[:, :n]`` off its diagonal: the
     first QR leaves ``Mw[i, :n+i]`` zero (each reflector zeroes its row left of its pivot, and
     the later ones act on the rows above it only). So a scratch allocated with zeros,
     as :func:`estimators.srekf.scratch_arrays` does, and an ``S`` copied in by its upper triangle.
     """
     x, S, A, b, bw, C, dv, y = model
-    Mw, Ui, Wt, xp, res, V, nis = scratch
+    Mw, Wt, xp, res, V, nis = scratch
     n = x.shape[0]
     p = y.shape[0]
     _predict(w, x, S, A, b, bw, Mw, xp, idx)
     for i in range(n - 1, -1, -1):
         _reflect(Mw, i, n + i, 0, n + i, 0, i, w, idx, V)
-    _upper_inverse(Mw, n, False, w, Ui)
-    _information_rows(w, C, dv, y, xp, Ui, Wt, res, V)
+    _upper_inverse(Mw, n, False, w, Wt, True, n)
+    _information_rows(w, C, dv, y, xp, Wt, res, V)
     for j in range(n):
         _reflect(Wt, j, j, n, n + p, j + 1, n + 1, w, idx, V)
     _finish(w, Wt, xp, x, S, nis)
@@ -254,7 +253,7 @@ def step_block(w, model, scratch, idx):
 @njit(cache=True)
 def workspace_size(n, p):
     """Length of the flat buffer that :func:`carve` splits."""
-    return LANES * (3 * n * n + p * n + 2 * n * n + (n + 1) * (n + p) + 4 * n + 3 * p + 5)
+    return LANES * (2 * n * n + p * n + 2 * n * n + (n + 1) * (n + p) + 4 * n + 3 * p + 5)
 
 
 @njit(cache=True, inline="always")
@@ -262,24 +261,22 @@ def carve(buf, n, p):
     """``(model, scratch)`` of :func:`structured` as views of the flat ``buf`` (C-contiguous).
     Inlined, like :func:`estimators.linalg.carve`: no list, and no array returned by a call."""
     L = LANES
-    o0 = n * n * L  # ends of S, A, C, Mw, Ui, Wt (lanes last), then of x, b, bw, dv, y, xp, res, V, nis
+    o0 = n * n * L  # ends of S, A, C, Mw, Wt (lanes last), then of x, b, bw, dv, y, xp, res, V, nis
     o1 = o0 + n * n * L
     o2 = o1 + p * n * L
     o3 = o2 + 2 * n * n * L
-    o4 = o3 + n * n * L
-    o5 = o4 + (n + 1) * (n + p) * L
+    o4 = o3 + (n + 1) * (n + p) * L
     S, A, C = buf[:o0].reshape((n, n, L)), buf[o0:o1].reshape((n, n, L)), buf[o1:o2].reshape((p, n, L))
-    Mw, Ui = buf[o2:o3].reshape((n, 2 * n, L)), buf[o3:o4].reshape((n, n, L))
-    Wt = buf[o4:o5].reshape((n + 1, n + p, L))
+    Mw, Wt = buf[o2:o3].reshape((n, 2 * n, L)), buf[o3:o4].reshape((n + 1, n + p, L))
+    o5 = o4 + n * L
     o6 = o5 + n * L
     o7 = o6 + n * L
-    o8 = o7 + n * L
+    o8 = o7 + p * L
     o9 = o8 + p * L
-    o10 = o9 + p * L
-    o11 = o10 + n * L
-    o12 = o11 + p * L
-    o13 = o12 + 4 * L
-    x, b, bw = buf[o5:o6].reshape((n, L)), buf[o6:o7].reshape((n, L)), buf[o7:o8].reshape((n, L))
-    dv, y, xp = buf[o8:o9].reshape((p, L)), buf[o9:o10].reshape((p, L)), buf[o10:o11].reshape((n, L))
-    res, V, nis = buf[o11:o12].reshape((p, L)), buf[o12:o13].reshape((4, L)), buf[o13:o13 + L]
-    return (x, S, A, b, bw, C, dv, y), (Mw, Ui, Wt, xp, res, V, nis)
+    o10 = o9 + n * L
+    o11 = o10 + p * L
+    o12 = o11 + 4 * L
+    x, b, bw = buf[o4:o5].reshape((n, L)), buf[o5:o6].reshape((n, L)), buf[o6:o7].reshape((n, L))
+    dv, y, xp = buf[o7:o8].reshape((p, L)), buf[o8:o9].reshape((p, L)), buf[o9:o10].reshape((n, L))
+    res, V, nis = buf[o10:o11].reshape((p, L)), buf[o11:o12].reshape((4, L)), buf[o12:o12 + L]
+    return (x, S, A, b, bw, C, dv, y), (Mw, Wt, xp, res, V, nis)

@@ -129,7 +129,7 @@ def _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf, ibuf):
     n = N_STATE
     model, scratch = lanes.carve(buf, n, p)
     x, Sl, A, b, bw, C, dv, y = model
-    innovation, nis = scratch[4], scratch[6]
+    innovation, nis = scratch[3], scratch[5]
     for v0 in range(lo, hi, lanes.LANES):
         w = min(lanes.LANES, hi - v0)
         for l in range(w):  # the model's zeros stay from the scratch's allocation (see _run_range)
@@ -172,8 +172,8 @@ LANES_MIN_BATCH = 8
 def scratch_arrays(N: int, p: int, dtype) -> tuple:
     """The scratch arrays that :func:`step_kernel`'s kernel for a batch of ``N`` takes last:
     ``(buf,)`` (one vehicle at a time) or ``(buf, ibuf)`` (lane blocks), one row per thread chunk.
-    Zeroed: the kernels rely on the zeros that nothing overwrites (the model's, and those below
-    the lane blocks' triangles: :func:`estimators.lanes.structured`)."""
+    Zeroed: the kernels rely on the zeros that nothing overwrites (the model's, and those of the
+    lane blocks' first QR: :func:`estimators.lanes.structured`)."""
     if N < LANES_MIN_BATCH:
         return (np.zeros((1, scratch_size(p)), dtype),)
     chunks = min(chunks_for(N), -(-N // lanes.LANES))
