@@ -100,9 +100,8 @@ def _reflect(M, k, piv, c0, c1, r0, r1, w, idx, V):
 @njit(**_KERNEL)
 def _upper_inverse(M, c0, transposed, w, X, into_transposed, n):
     """:func:`estimators.linalg._upper_inverse` in every lane: ``X = U⁻¹`` (``n × n`` upper
-    triangular, lanes last), written in its upper triangle only (the zeros below it are the
-    caller's: :func:`structured`); with ``into_transposed``, ``X[:n, :n] = U⁻ᵀ`` in its lower
-    triangle instead.
+    triangular, lanes last), written and read in its upper triangle only; with
+    ``into_transposed``, ``X[:n, :n] = U⁻ᵀ`` in its lower triangle instead.
 
     ``U`` is read from the upper triangle of ``M[:, c0:c0+n]``, or with ``transposed``
     from the lower triangle of ``M[:n, :n]`` (``U = M[:n, :n]ᵀ``); a view would not be
