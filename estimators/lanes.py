@@ -31,8 +31,8 @@ LANES = 64
 #: The kernels' compilation: a division by zero gives inf or NaN (numpy's rule) instead of
 #: raising, so that a loop with a division vectorises (no check of every divisor). No divisor
 #: here is zero: reflector scales are taken only where the row is nonzero, and the triangles'
-#: diagonals and ``dv`` are positive for the positive noise levels that
-#: :class:`estimators.params.EstimatorParams` requires.
+#: diagonals and ``dv`` are at least the noise stds, whose squares
+#: :class:`estimators.SquareRootEKF` requires to be normal numbers of its dtype.
 _KERNEL = {"cache": True, "fastmath": _FAST, "error_model": "numpy", **NO_REFCOUNT}
 
 
@@ -101,7 +101,8 @@ def _reflect(M, k, piv, c0, c1, r0, r1, w, idx, V):
 def _upper_inverse(M, c0, transposed, w, X, into_transposed, n):
     """:func:`estimators.linalg._upper_inverse` in every lane: ``X = U⁻¹`` (``n × n`` upper
     triangular, lanes last), written and read in its upper triangle only; with
-    ``into_transposed``, ``X[:n, :n] = U⁻ᵀ`` in its lower triangle instead.
+    ``into_transposed``, ``X[:n, :n] = U⁻ᵀ`` in its lower triangle instead. ``n`` sets the size
+    (``X`` may be larger: the information rows ``Wt``).
 
     ``U`` is read from the upper triangle of ``M[:, c0:c0+n]``, or with ``transposed``
     from the lower triangle of ``M[:n, :n]`` (``U = M[:n, :n]ᵀ``); a view would not be
@@ -221,8 +222,8 @@ def structured(w, model, scratch, idx):
     ``Wt[:n, :n]`` in its lower (:func:`_upper_inverse`; the second QR changes each reflector's
     pivot column below its row). Requires zeros in ``Mw[:, :n]`` off its diagonal: the
     first QR leaves ``Mw[i, :n+i]`` zero (each reflector zeroes its row left of its pivot, and
-    the later ones act on the rows above it only). So a scratch allocated with zeros,
-    as :func:`estimators.srekf.scratch_arrays` does, and an ``S`` copied in by its upper triangle.
+    the later ones act on the rows above it only), so a scratch that starts zeroed, as
+    :func:`estimators.srekf.scratch_arrays` makes it, has them at every step.
     """
     x, S, A, b, bw, C, dv, y = model
     Mw, Wt, xp, res, V, nis = scratch

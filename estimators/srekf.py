@@ -172,8 +172,8 @@ LANES_MIN_BATCH = 8
 def scratch_arrays(N: int, p: int, dtype) -> tuple:
     """The scratch arrays that :func:`step_kernel`'s kernel for a batch of ``N`` takes last:
     ``(buf,)`` (one vehicle at a time) or ``(buf, ibuf)`` (lane blocks), one row per thread chunk.
-    Zeroed: the kernels rely on the zeros that nothing overwrites (the model's, and those of the
-    lane blocks' first QR: :func:`estimators.lanes.structured`)."""
+    Zeroed: the kernels rely on zeros there, those of the model that no step writes and those
+    that the lane blocks' first QR leaves at every step (:func:`estimators.lanes.structured`)."""
     if N < LANES_MIN_BATCH:
         return (np.zeros((1, scratch_size(p)), dtype),)
     chunks = min(chunks_for(N), -(-N // lanes.LANES))
@@ -239,6 +239,22 @@ def compile_closed(kernel, args: tuple) -> None:
         kernel.disable_compile(True)
 
 
+def _check_noise_floors(params: EstimatorParams, dt: float, dtype: np.dtype) -> None:
+    """Reject a noise level so small that the noise std it gives (a diagonal entry of ``Bw`` or
+    ``Dv``) has a square below the smallest normal number of ``dtype``: the factors' diagonals
+    could then be zero, and the kernels divide by them."""
+    floor = float(np.sqrt(np.finfo(dtype).tiny))
+    root_dt = float(np.sqrt(dt))
+    scales = {"accel_noise": root_dt, "yaw_accel_noise": root_dt, "wheel_accel_noise": root_dt, "sigma_ax": 1.0,
+              "sigma_ay": 1.0, "sigma_r": 1.0, "sigma_omega": 1.0, "link_speed_std": 1.0,
+              "link_lat_std": 2.0 * float(min(params.wheel_loads))}  # fmt: skip
+    for name, scale in scales.items():
+        value = getattr(params, name)
+        if value * scale < floor:
+            raise ValueError(f"EstimatorParams.{name} must be at least {floor / scale:.3g} for a {dtype.name} "
+                             f"SquareRootEKF with dt = {dt} (its noise std squared underflows), got {value!r}")
+
+
 class SquareRootEKF(BatchEstimator):
     """Square-root EKF of PAPER.md §3–7 (structured form), batched over ``num_vehicles``.
 
@@ -249,6 +265,10 @@ class SquareRootEKF(BatchEstimator):
             exactly the paper's measurements (vx, vy are then dead-reckoned).
         dtype: ``np.float64`` or ``np.float32``: the filter's arithmetic and stored factor
             (outputs are float64).
+
+    Raises:
+        ValueError: a bad argument, or a noise level of ``params`` whose noise std squared
+            underflows in ``dtype`` (below about 1e-19 in float32, 1e-154 in float64).
 
     Call :meth:`reset` to set the initial state, then :meth:`step` once per period. Batches of
     at least :data:`LANES_MIN_BATCH` vehicles are stepped in blocks of
@@ -265,6 +285,7 @@ class SquareRootEKF(BatchEstimator):
             raise ValueError(f"dtype must be float32 or float64, got {dtype!r}") from None
         if self.dtype not in (np.float32, np.float64):
             raise ValueError(f"dtype must be float32 or float64, got {dtype!r}")
+        _check_noise_floors(self.params, self.dt, self.dtype)
         self._step = step_kernel(self.num_vehicles)
         self._out, self._out_arrays = None, ()  # the last out given to step, and the arrays behind it
         self.reset()

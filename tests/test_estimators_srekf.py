@@ -231,6 +231,12 @@ def test_bad_inputs_raise_value_error():
         E.EstimatorParams(m=-1.0)
     with pytest.raises(ValueError, match=r"EstimatorParams\.tau_force "):
         E.EstimatorParams(tau_force=float("nan"))
+    # a noise std whose square underflows in the dtype would make a factor's diagonal zero
+    for name, value in (("sigma_ax", 1e-25), ("wheel_accel_noise", 1e-18)):
+        tiny = E.EstimatorParams(**{name: value})
+        with pytest.raises(ValueError, match=rf"EstimatorParams\.{name} must be at least .* float32"):
+            E.SquareRootEKF(tiny, dtype=np.float32)
+        E.SquareRootEKF(tiny, dtype=np.float64)  # representable there
     est = E.SquareRootEKF(num_vehicles=2)
     est.reset(vx0=20.0)
     good = (np.zeros((2, 4)), np.zeros((2, 7)), np.zeros(2))
