@@ -165,7 +165,7 @@ def _example(variant: str, params: EstimatorParams, dt: float):
     y = np.array([[-6.0, 2.0, 0.1, 58.0, 59.0, 57.0, 58.5]])
     for _ in range(100):
         est.step(Tb, y, 0.05)
-    return est._X.astype(np.float64), est._S.astype(np.float64), Tb, y, np.array([0.05])
+    return est.x.astype(np.float64), est.S.astype(np.float64), Tb, y, np.array([0.05])
 
 
 def count_sqrt_step(form: str, variant: str = "paper", params: EstimatorParams | None = None,

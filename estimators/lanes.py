@@ -13,7 +13,9 @@ Shapes (``n`` states, ``p`` measurements, ``L`` = :data:`LANES`, ``w <= L`` lane
 the model ``x`` (n, L), ``S`` (n, n, L), ``A`` (n, n, L), ``b`` (n, L), ``bw`` (n, L),
 ``C`` (p, n, L), ``dv`` (p, L), ``y`` (p, L); the scratch ``Mw`` (n, 2n, L), ``Wt``
 (n+1, n+p, L), ``xp`` (n, L), ``res`` (p, L), ``V`` (4, L), ``nis`` (L,) (see
-:func:`carve`) and the integer ``idx`` (2n).
+:func:`carve`) and the column list ``idx`` (2n, :data:`INDEX_DTYPE`). The state ``x``, ``S`` of
+a block is a block of the estimator's own state, which is kept in this layout
+(:class:`estimators.SquareRootEKF`).
 """
 
 from __future__ import annotations
@@ -27,6 +29,10 @@ from .linalg import _FAST
 #: Vehicles per block: enough for full vector registers, small enough for the block's
 #: arrays to stay in the core's cache.
 LANES = 64
+
+#: dtype of the column list ``idx``: unsigned, so that numba indexes with its entries directly
+#: (a signed index gets a test for a negative value, and a fix-up, in every column's loop).
+INDEX_DTYPE = np.uint32
 
 #: The kernels' compilation: a division by zero gives inf or NaN (numpy's rule) instead of
 #: raising, so that a loop with a division vectorises (no check of every divisor). No divisor
@@ -253,30 +259,30 @@ def step_block(w, model, scratch, idx):
 @njit(cache=True)
 def workspace_size(n, p):
     """Length of the flat buffer that :func:`carve` splits."""
-    return LANES * (2 * n * n + p * n + 2 * n * n + (n + 1) * (n + p) + 4 * n + 3 * p + 5)
+    return LANES * (n * n + p * n + 2 * n * n + (n + 1) * (n + p) + 3 * n + 3 * p + 5)
 
 
 @njit(cache=True, inline="always")
 def carve(buf, n, p):
-    """``(model, scratch)`` of :func:`structured` as views of the flat ``buf`` (C-contiguous).
-    Inlined, like :func:`estimators.linalg.carve`: no list, and no array returned by a call."""
+    """``(matrices, scratch)`` for :func:`structured` as views of the flat ``buf`` (C-contiguous):
+    the model's ``(A, b, bw, C, dv, y)``, its ``model`` without the state (``x`` and ``S`` are
+    the caller's, kept lanes last), and ``(Mw, Wt, xp, res, V, nis)``. Inlined, like
+    :func:`estimators.linalg.carve`: no list, and no array returned by a call."""
     L = LANES
-    o0 = n * n * L  # ends of S, A, C, Mw, Wt (lanes last), then of x, b, bw, dv, y, xp, res, V, nis
-    o1 = o0 + n * n * L
-    o2 = o1 + p * n * L
-    o3 = o2 + 2 * n * n * L
-    o4 = o3 + (n + 1) * (n + p) * L
-    S, A, C = buf[:o0].reshape((n, n, L)), buf[o0:o1].reshape((n, n, L)), buf[o1:o2].reshape((p, n, L))
-    Mw, Wt = buf[o2:o3].reshape((n, 2 * n, L)), buf[o3:o4].reshape((n + 1, n + p, L))
+    o0 = n * n * L  # ends of A, C, Mw, Wt (lanes last), then of b, bw, dv, y, xp, res, V, nis
+    o1 = o0 + p * n * L
+    o2 = o1 + 2 * n * n * L
+    o3 = o2 + (n + 1) * (n + p) * L
+    A, C = buf[:o0].reshape((n, n, L)), buf[o0:o1].reshape((p, n, L))
+    Mw, Wt = buf[o1:o2].reshape((n, 2 * n, L)), buf[o2:o3].reshape((n + 1, n + p, L))
+    o4 = o3 + n * L
     o5 = o4 + n * L
-    o6 = o5 + n * L
-    o7 = o6 + n * L
-    o8 = o7 + p * L
+    o6 = o5 + p * L
+    o7 = o6 + p * L
+    o8 = o7 + n * L
     o9 = o8 + p * L
-    o10 = o9 + n * L
-    o11 = o10 + p * L
-    o12 = o11 + 4 * L
-    x, b, bw = buf[o4:o5].reshape((n, L)), buf[o5:o6].reshape((n, L)), buf[o6:o7].reshape((n, L))
-    dv, y, xp = buf[o7:o8].reshape((p, L)), buf[o8:o9].reshape((p, L)), buf[o9:o10].reshape((n, L))
-    res, V, nis = buf[o10:o11].reshape((p, L)), buf[o11:o12].reshape((4, L)), buf[o12:o12 + L]
-    return (x, S, A, b, bw, C, dv, y), (Mw, Wt, xp, res, V, nis)
+    o10 = o9 + 4 * L
+    b, bw, dv = buf[o3:o4].reshape((n, L)), buf[o4:o5].reshape((n, L)), buf[o5:o6].reshape((p, L))
+    y, xp, res = buf[o6:o7].reshape((p, L)), buf[o7:o8].reshape((n, L)), buf[o8:o9].reshape((p, L))
+    V, nis = buf[o9:o10].reshape((4, L)), buf[o10:o10 + L]
+    return (A, b, bw, C, dv, y), (Mw, Wt, xp, res, V, nis)

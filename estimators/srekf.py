@@ -125,40 +125,32 @@ def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf):
 
 @njit(cache=True, **NO_REFCOUNT)
 def _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf, ibuf):
-    """:func:`_run_range` in blocks of :data:`estimators.lanes.LANES` vehicles (:func:`estimators.lanes.step_block`)."""
+    """:func:`_run_range` in blocks of :data:`estimators.lanes.LANES` vehicles (:func:`estimators.lanes.step_block`),
+    ``lo`` a multiple of it; the state in lane blocks: vehicle ``v`` is lane ``v % LANES`` of block
+    ``v // LANES`` of ``X`` (blocks, 13, LANES) and ``S`` (blocks, 13, 13, LANES)."""
     n = N_STATE
-    model, scratch = lanes.carve(buf, n, p)
-    x, Sl, A, b, bw, C, dv, y = model
+    mats, scratch = lanes.carve(buf, n, p)
+    A, b, bw, C, dv, y = mats
     innovation, nis = scratch[3], scratch[5]
     for v0 in range(lo, hi, lanes.LANES):
         w = min(lanes.LANES, hi - v0)
+        x, Sl = X[v0 // lanes.LANES], S[v0 // lanes.LANES]
         for l in range(w):  # the model's zeros stay from the scratch's allocation (see _run_range)
             v = v0 + l
-            build_nonzeros(X[v], Tb[v], Y[v], steer[v], prm, p, A[:, :, l], b[:, l], bw[:, l], C[:, :, l], dv[:, l],
+            build_nonzeros(x[:, l], Tb[v], Y[v], steer[v], prm, p, A[:, :, l], b[:, l], bw[:, l], C[:, :, l], dv[:, l],
                            y[:, l])  # fmt: skip
-        for i in range(n):  # into the lanes and back row by row: a row of the block stays in the L1 cache
-            for l in range(w):
-                x[i, l] = X[v0 + l, i]
-                for j in range(i, n):
-                    Sl[i, j, l] = S[v0 + l, i, j]
-        lanes.step_block(w, model, scratch, ibuf)
-        for i in range(n):  # the upper triangle: the zeros below it stay (see lanes.structured)
-            for l in range(w):
-                X[v0 + l, i] = x[i, l]
-                for j in range(i, n):
-                    S[v0 + l, i, j] = Sl[i, j, l]
+        lanes.step_block(w, (x, Sl) + mats, scratch, ibuf)
         for l in range(w):
             v = v0 + l
-            constrain(X[v], p)
-            _report(v, X[v], S[v], Y[v], steer[v], prm, innovation[:, l], nis[l], res)
+            constrain(x[:, l], p)
+            _report(v, x[:, l], Sl[:, :, l], Y[v], steer[v], prm, innovation[:, l], nis[l], res)
 
 
 @njit(cache=True, parallel=True)
-def _run_parallel(X, S, Tb, Y, steer, prm, p, res, buf, ibuf):
-    """:func:`_run_lanes` over ``buf.shape[0]`` threads' chunks of whole lane blocks."""
-    N = X.shape[0]
+def _run_parallel(N, X, S, Tb, Y, steer, prm, p, res, buf, ibuf):
+    """:func:`_run_lanes` of ``N`` vehicles over ``buf.shape[0]`` threads' chunks of whole lane blocks."""
     chunks = buf.shape[0]
-    blocks = -(-N // lanes.LANES)
+    blocks = X.shape[0]
     for c in prange(chunks):
         lo = min(N, c * blocks // chunks * lanes.LANES)
         hi = min(N, (c + 1) * blocks // chunks * lanes.LANES)
@@ -177,7 +169,7 @@ def scratch_arrays(N: int, p: int, dtype) -> tuple:
     if N < LANES_MIN_BATCH:
         return (np.zeros((1, scratch_size(p)), dtype),)
     chunks = min(chunks_for(N), -(-N // lanes.LANES))
-    return np.zeros((chunks, lanes.workspace_size(N_STATE, p)), dtype), np.zeros((chunks, 2 * N_STATE), np.int64)
+    return np.zeros((chunks, lanes.workspace_size(N_STATE, p)), dtype), np.zeros((chunks, 2 * N_STATE), lanes.INDEX_DTYPE)
 
 
 #: The step kernels' code for result arrays whose shapes are not those of the estimator's results.
@@ -209,16 +201,18 @@ def _step_one_by_one(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf):
 
 @njit(cache=True, **NO_REFCOUNT)
 def _step_in_lanes(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, ibuf):
-    """:func:`_step_one_by_one` in lane blocks, over ``buf.shape[0]`` threads' chunks (1: on this thread)."""
-    fit = _results_fit(scalars, vectors, inn, X.shape[0])
-    if not (fit and buf.shape[1] == lanes.workspace_size(N_STATE, inn.shape[1])):
+    """:func:`_step_one_by_one` in lane blocks, over ``buf.shape[0]`` threads' chunks (1: on this thread);
+    the state in lane blocks (:func:`_run_lanes`), the number of vehicles that of the results."""
+    N, p = inn.shape[0], inn.shape[1]
+    fit = _results_fit(scalars, vectors, inn, N) and X.shape[0] == -(-N // lanes.LANES)
+    if not (fit and buf.shape[1] == lanes.workspace_size(N_STATE, p)):
         return BAD_RESULTS
-    bad = _check_inputs(Tb, Y, steer, X.shape[0])
-    p, res = inn.shape[1], (scalars, vectors, inn)
+    bad = _check_inputs(Tb, Y, steer, N)
+    res = (scalars, vectors, inn)
     if bad == 0 and buf.shape[0] == 1:
-        _run_lanes(0, X.shape[0], X, S, Tb, Y, steer, prm, p, res, buf[0], ibuf[0])
+        _run_lanes(0, N, X, S, Tb, Y, steer, prm, p, res, buf[0], ibuf[0])
     elif bad == 0:
-        _run_parallel(X, S, Tb, Y, steer, prm, p, res, buf, ibuf)
+        _run_parallel(N, X, S, Tb, Y, steer, prm, p, res, buf, ibuf)
     return bad
 
 
@@ -295,28 +289,40 @@ class SquareRootEKF(BatchEstimator):
         compile_closed(self._step, inputs + outputs.empty(self.num_vehicles, self.n_meas) + self._state)
 
     def _set_prior(self, X: np.ndarray, std: np.ndarray, idx: np.ndarray) -> None:
-        if not hasattr(self, "_X"):
-            self._X = np.zeros((self.num_vehicles, N_STATE), dtype=self.dtype)
-            self._S = np.zeros((self.num_vehicles, N_STATE, N_STATE), dtype=self.dtype)
-        self._X[idx] = X
-        self._S[idx] = 0.0
+        N, L = self.num_vehicles, lanes.LANES
+        if not hasattr(self, "_X"):  # a batch stepped in lane blocks keeps its state in them (_run_lanes)
+            vehicles, lane_axis = ((N,), ()) if N < LANES_MIN_BATCH else ((-(-N // L),), (L,))
+            self._X = np.zeros(vehicles + (N_STATE,) + lane_axis, dtype=self.dtype)
+            self._S = np.zeros(vehicles + (N_STATE, N_STATE) + lane_axis, dtype=self.dtype)
         diag = np.arange(N_STATE)
-        self._S[idx[:, None], diag, diag] = std
+        if self._X.ndim == 2:
+            self._X[idx] = X
+            self._S[idx] = 0.0
+            self._S[idx[:, None], diag, diag] = std
+        else:
+            block, lane = np.divmod(idx, L)
+            self._X[block, :, lane] = X
+            self._S[block, :, :, lane] = 0.0
+            self._S[block[:, None], diag, diag, lane[:, None]] = std
 
     @property
     def x(self) -> np.ndarray:
         """(N, 13) current estimate (copy), state order of :data:`estimators.model.STATE_NAMES`."""
-        return self._X.copy()
+        if self._X.ndim == 2:
+            return self._X.copy()
+        return np.moveaxis(self._X, 2, 1).reshape(-1, N_STATE)[: self.num_vehicles]
 
     @property
     def S(self) -> np.ndarray:
         """(N, 13, 13) upper-triangular covariance square roots (copy), ``P = S Sᵀ``."""
-        return self._S.copy()
+        if self._S.ndim == 3:
+            return self._S.copy()
+        return np.moveaxis(self._S, 3, 1).reshape(-1, N_STATE, N_STATE)[: self.num_vehicles]
 
     @property
     def P(self) -> np.ndarray:
         """(N, 13, 13) covariance ``S Sᵀ`` (float64)."""
-        S = self._S.astype(np.float64)
+        S = self.S.astype(np.float64)
         return S @ S.transpose(0, 2, 1)
 
     def step(self, brake_torque, y, steer, out: dict | None = None) -> dict:
