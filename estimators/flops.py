@@ -190,9 +190,10 @@ def count_srekf_step(variant: str = "observable", params: EstimatorParams | None
     p = model.VARIANTS[variant]
     Xc, Sc = _counting(X), _counting(S)
     res = tuple(a.astype(object) for a in outputs.empty(1, p))
+    prm, buf = params.packed(dt).tolist(), np.zeros((1, srekf.scratch_size(p)), object)
+    _KERNELS["_set_up_models"](buf, prm, p, False)  # once per estimator, not counted
     Flop.reset()
-    _KERNELS["_run_range"](0, 1, Xc, Sc, _counting(Tb), _counting(y), _counting(steer), params.packed(dt).tolist(),
-                           p, res, np.zeros(srekf.scratch_size(p), object))  # fmt: skip
+    _KERNELS["_run_range"](0, 1, Xc, Sc, _counting(Tb), _counting(y), _counting(steer), prm, p, res, buf[0])
     return _tally()
 
 

@@ -134,41 +134,23 @@ def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
     Bw[:] = 0.0
     C[:] = 0.0
     Dv[:] = 0.0
+    y[:] = 0.0
     n, p = Bw.shape[0], Dv.shape[0]
-    build_nonzeros(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw.reshape(-1)[::n + 1], C, Dv.reshape(-1)[::p + 1], y)
+    dv = Dv.reshape(-1)[::p + 1]
+    build_constant_entries(prm, n_meas, A, Bw.reshape(-1)[::n + 1], C, dv)
+    build_step_entries(X, Tb, y_meas, steer, prm, n_meas, A, b, C, dv, y)
 
 
 @njit(cache=True, **NO_REFCOUNT)
-def build_nonzeros(X, Tb, y_meas, steer, prm, n_meas, A, b, bw, C, dv, y):
-    """:func:`build` into ``A, b, C`` whose other entries are zero already.
-
-    Every entry that the model can make nonzero is written on every call (a held wheel's zeros
-    included), so that a caller may keep the arrays from one step to the next and zero them once.
-    ``Bw`` and ``Dv`` are diagonal: their diagonals ``bw`` (13) and ``dv`` (n_meas) are written whole.
-    """
-    T, m, Iz, Iw, Rw = prm[_dt], prm[_m], prm[_Iz], prm[_Iw], prm[_Rw]
-    Lf, Lr, Tf, Tr = prm[_Lf], prm[_Lr], prm[_Tf], prm[_Tr]
-    c, s = np.cos(steer), np.sin(steer)
-    fx_vx = (-c / m, -c / m, -1.0 / m, -1.0 / m, -s / m, 0.0)
-    fx_vy = (-s / m, -s / m, 0.0, 0.0, c / m, 1.0 / m)
-    fx_r = ((-Lf * s + Tf * c) / Iz, (-Lf * s - Tf * c) / Iz, Tr / Iz, -Tr / Iz, Lf * c / Iz, -Lr / Iz)
-    for i in range(13):
+def build_constant_entries(prm, n_meas, A, bw, C, dv):
+    """The entries of :func:`build`'s arrays that depend on the parameters alone, into ``A, C``
+    and the diagonals ``bw`` (13) of ``Bw`` and ``dv`` (n_meas) of ``Dv``: written once, for
+    arrays kept from step to step, where :func:`build_step_entries` writes the others."""
+    for i in range(3):
         A[i, i] = 1.0
-    A[0, 1] = T * X[2]
-    A[1, 0] = -T * X[2]
     for j in range(6):
-        A[0, 7 + j] = T * fx_vx[j]
-        A[1, 7 + j] = T * fx_vy[j]
-        A[2, 7 + j] = T * fx_r[j]
         A[7 + j, 7 + j] = prm[_phi]
-        C[0, 7 + j] = fx_vx[j]
-        C[1, 7 + j] = fx_vy[j]
-    for i in range(4):
-        held = X[3 + i] + T * (Rw * X[7 + i] - Tb[i]) / Iw < 0.0  # (module docstring)
-        A[3 + i, 3 + i] = 0.0 if held else 1.0
-        A[3 + i, 7 + i] = 0.0 if held else T * Rw / Iw
-        b[3 + i] = 0.0 if held else -T * Tb[i] / Iw
-    sq = np.sqrt(T)
+    sq = np.sqrt(prm[_dt])
     bw[0] = prm[_qa] * sq
     bw[1] = prm[_qa] * sq
     bw[2] = prm[_qr] * sq
@@ -180,23 +162,61 @@ def build_nonzeros(X, Tb, y_meas, steer, prm, n_meas, A, b, bw, C, dv, y):
     for i in range(5):
         C[2 + i, 2 + i] = 1.0
     dv[0], dv[1], dv[2] = prm[_sax], prm[_say], prm[_sr]
-    for i in range(7):
-        y[i] = y_meas[i]
     for i in range(4):
         dv[3 + i] = prm[_sw]
     if n_meas == 7:
         return
+    for i in range(4):
+        C[7 + i, 3 + i] = -prm[_Rw]
+    for i in (2, 3):  # the rear wheels' heading speeds vx ∓ Tr r (module docstring)
+        C[7 + i, 0] = 1.0
+        C[7 + i, 2] = prm[_Tr] if i == 3 else -prm[_Tr]
+    for j in range(2):
+        C[11 + j, 11 + j] = 1.0
+
+
+@njit(cache=True, **NO_REFCOUNT)
+def build_step_entries(X, Tb, y_meas, steer, prm, n_meas, A, b, C, dv, y):
+    """:func:`build` into ``A, b, C, dv, y`` that hold :func:`build_constant_entries`'s entries and
+    zeros elsewhere: the entries that depend on the state, the inputs or the steering angle.
+
+    Every such entry that the model can make nonzero is written on every call (a held wheel's
+    zeros included), so that a caller may keep the arrays from one step to the next and set them up
+    once. ``dv`` is the diagonal of ``Dv`` (n_meas).
+    """
+    T, m, Iz, Iw, Rw = prm[_dt], prm[_m], prm[_Iz], prm[_Iw], prm[_Rw]
+    Lf, Lr, Tf, Tr = prm[_Lf], prm[_Lr], prm[_Tf], prm[_Tr]
+    c, s = np.cos(steer), np.sin(steer)
+    fx_vx = (-c / m, -c / m, -1.0 / m, -1.0 / m, -s / m, 0.0)
+    fx_vy = (-s / m, -s / m, 0.0, 0.0, c / m, 1.0 / m)
+    fx_r = ((-Lf * s + Tf * c) / Iz, (-Lf * s - Tf * c) / Iz, Tr / Iz, -Tr / Iz, Lf * c / Iz, -Lr / Iz)
+    A[0, 1] = T * X[2]
+    A[1, 0] = -T * X[2]
+    for j in range(6):
+        A[0, 7 + j] = T * fx_vx[j]
+        A[1, 7 + j] = T * fx_vy[j]
+        A[2, 7 + j] = T * fx_r[j]
+        C[0, 7 + j] = fx_vx[j]
+        C[1, 7 + j] = fx_vy[j]
+    for i in range(4):
+        held = X[3 + i] + T * (Rw * X[7 + i] - Tb[i]) / Iw < 0.0  # (module docstring)
+        A[3 + i, 3 + i] = 0.0 if held else 1.0
+        A[3 + i, 7 + i] = 0.0 if held else T * Rw / Iw
+        b[3 + i] = 0.0 if held else -T * Tb[i] / Iw
+    for i in range(7):
+        y[i] = y_meas[i]
+    if n_meas == 7:
+        return
     vmin = prm[_vmin]
     vc, c_, s_, kf = wheel_heading_speeds(X[0], X[1], X[2], steer, Lf, Lr, Tf, Tr)
-    dr = (kf - Tf * c_, kf + Tf * c_, -Tr, Tr)
     front_excess = rear_excess = 0.0  # the larger slip excess of the axle's two wheels
     for i in range(4):
         row = 7 + i
         front = i < 2
-        C[row, 0] = c_ if front else 1.0
-        C[row, 1] = s_ if front else 0.0
-        C[row, 2] = dr[i]
-        C[row, 3 + i] = -Rw
+        if front:
+            C[row, 0] = c_
+            C[row, 1] = s_
+            C[row, 2] = kf + Tf * c_ if i == 1 else kf - Tf * c_
         vbar = max(abs(vc[i]), vmin)
         Fz = prm[_Fzf] if front else prm[_Fzr]
         C[row, 7 + i] = -vbar / (prm[_cs] * Fz)
@@ -213,18 +233,17 @@ def build_nonzeros(X, Tb, y_meas, steer, prm, n_meas, A, b, bw, C, dv, y):
         if Tb[i] > 0.0:
             sat = max(abs(s_hat) - prm[_lsr] * abs(X[7 + i]) / (prm[_cs] * Fz) - noise, 0.0)
         dv[row] = prm[_lv] + vbar * (prm[_ls] + prm[_lg] * grow + prm[_lf] * rho * rho + prm[_lsat] * sat)
-        y[row] = 0.0
     vx_bar = max(X[0], vmin)
     for j in range(2):
         row = 11 + j
         Fz = 2.0 * (prm[_Fzf] if j == 0 else prm[_Fzr])
         Ca = prm[_ca] * Fz
-        C[row, 11 + j] = 1.0
         C[row, 1] = Ca / vx_bar
         C[row, 2] = (Lf if j == 0 else -Lr) * Ca / vx_bar
         rho = abs(X[11 + j]) / (prm[_mu] * Fz)
         dv[row] = Fz * (prm[_lat] + prm[_latg] * rho * rho + prm[_lats] * (front_excess if j == 0 else rear_excess))
-        y[row] = Ca * steer if j == 0 else 0.0
+        if j == 0:
+            y[row] = Ca * steer
 
 
 @njit(cache=True, **NO_REFCOUNT)

@@ -10,7 +10,7 @@ from . import lanes, outputs
 from .jit import NO_REFCOUNT
 from .linalg import carve, chunks_for, step_one, workspace_size
 from .base import INPUT_NAMES, BatchEstimator, shape_error
-from .model import N_MEAS, N_STATE, build_nonzeros, constrain
+from .model import N_MEAS, N_STATE, build_constant_entries, build_step_entries, constrain
 from .params import IDX, EstimatorParams
 from .kinematics import slip_ratio, wheel_heading_speeds
 
@@ -95,16 +95,11 @@ def scratch_size(p):
     return workspace_size(N_STATE, p, N_STATE) + 2 * N_STATE * N_STATE + N_STATE + p * N_STATE + p * p + p
 
 
-@njit(cache=True, **NO_REFCOUNT)
-def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf):
-    """Step vehicles ``lo:hi`` one at a time; results into ``res`` (:func:`_report`).
-
-    The model matrices live in ``buf`` (zeros where the model has none, as
-    :func:`scratch_arrays` makes it), and :func:`estimators.model.build_nonzeros` rewrites
-    their nonzeros every step; ``Bw`` and ``Dv`` are diagonal and written through strided views.
-    """
+@njit(cache=True, inline="always")
+def _model_views(buf, p):
+    """The one-vehicle model matrices in ``buf`` after the step's workspace:
+    ``(A, b, Bw, bw, C, Dv, dv, y)``, ``bw`` and ``dv`` strided views of the diagonals."""
     n = N_STATE
-    ws = carve(buf, n, p, n)
     o = workspace_size(n, p, n)
     A = buf[o:o + n * n].reshape((n, n))
     Bw_flat = buf[o + n * n:o + 2 * n * n]
@@ -114,10 +109,21 @@ def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf):
     o += n + p * n
     Dv_flat = buf[o:o + p * p]
     y = buf[o + p * p:o + p * p + p]
-    Bw, bw = Bw_flat.reshape((n, n)), Bw_flat[::n + 1]
-    Dv, dv = Dv_flat.reshape((p, p)), Dv_flat[::p + 1]
+    return A, b, Bw_flat.reshape((n, n)), Bw_flat[::n + 1], C, Dv_flat.reshape((p, p)), Dv_flat[::p + 1], y
+
+
+@njit(cache=True, **NO_REFCOUNT)
+def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf):
+    """Step vehicles ``lo:hi`` one at a time; results into ``res`` (:func:`_report`).
+
+    The model matrices live in ``buf`` (:func:`_model_views`; their constant entries and zeros
+    as :func:`scratch_arrays` sets them up), and :func:`estimators.model.build_step_entries`
+    rewrites the others every step; ``Bw`` and ``Dv`` are diagonal and written through strided views.
+    """
+    ws = carve(buf, N_STATE, p, N_STATE)
+    A, b, Bw, bw, C, Dv, dv, y = _model_views(buf, p)
     for v in range(lo, hi):
-        build_nonzeros(X[v], Tb[v], Y[v], steer[v], prm, p, A, b, bw, C, dv, y)
+        build_step_entries(X[v], Tb[v], Y[v], steer[v], prm, p, A, b, C, dv, y)
         nis = step_one(0, N_STATE, X[v], S[v], A, b, Bw, C, Dv, y, X[v], S[v], ws)
         constrain(X[v], p)
         _report(v, X[v], S[v], Y[v], steer[v], prm, ws[6], nis, res)
@@ -135,10 +141,9 @@ def _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf, ibuf):
     for v0 in range(lo, hi, lanes.LANES):
         w = min(lanes.LANES, hi - v0)
         x, Sl = X[v0 // lanes.LANES], S[v0 // lanes.LANES]
-        for l in range(w):  # the model's zeros stay from the scratch's allocation (see _run_range)
+        for l in range(w):  # the model's constant entries and zeros stay (see _run_range)
             v = v0 + l
-            build_nonzeros(x[:, l], Tb[v], Y[v], steer[v], prm, p, A[:, :, l], b[:, l], bw[:, l], C[:, :, l], dv[:, l],
-                           y[:, l])  # fmt: skip
+            build_step_entries(x[:, l], Tb[v], Y[v], steer[v], prm, p, A[:, :, l], b[:, l], C[:, :, l], dv[:, l], y[:, l])
         lanes.step_block(w, (x, Sl) + mats, scratch, ibuf)
         for l in range(w):
             v = v0 + l
@@ -161,15 +166,35 @@ def _run_parallel(N, X, S, Tb, Y, steer, prm, p, res, buf, ibuf):
 LANES_MIN_BATCH = 8
 
 
-def scratch_arrays(N: int, p: int, dtype) -> tuple:
+@njit(cache=True, **NO_REFCOUNT)
+def _set_up_models(buf, prm, p, in_lanes):
+    """Write the model's constant entries (:func:`estimators.model.build_constant_entries`) into
+    every chunk of the zeroed scratch ``buf``: into every lane of a lane block's model
+    (``in_lanes``), else into the one-vehicle model (:func:`_model_views`)."""
+    for c in range(buf.shape[0]):
+        if in_lanes:
+            A, b, bw, C, dv, y = lanes.carve(buf[c], N_STATE, p)[0]
+            for l in range(lanes.LANES):
+                build_constant_entries(prm, p, A[:, :, l], bw[:, l], C[:, :, l], dv[:, l])
+        else:
+            A, b, Bw, bw, C, Dv, dv, y = _model_views(buf[c], p)
+            build_constant_entries(prm, p, A, bw, C, dv)
+
+
+def scratch_arrays(N: int, p: int, dtype, prm: np.ndarray) -> tuple:
     """The scratch arrays that :func:`step_kernel`'s kernel for a batch of ``N`` takes last:
     ``(buf,)`` (one vehicle at a time) or ``(buf, ibuf)`` (lane blocks), one row per thread chunk.
-    Zeroed: the kernels rely on zeros there, those of the model that no step writes and those
-    that the lane blocks' first QR leaves at every step (:func:`estimators.lanes.structured`)."""
+    Zeroed, then the model's constant entries for the packed parameters ``prm`` written: the
+    kernels rely on both, on the zeros of the model that no step writes and on those that the lane
+    blocks' first QR leaves at every step (:func:`estimators.lanes.structured`)."""
     if N < LANES_MIN_BATCH:
-        return (np.zeros((1, scratch_size(p)), dtype),)
-    chunks = min(chunks_for(N), -(-N // lanes.LANES))
-    return np.zeros((chunks, lanes.workspace_size(N_STATE, p)), dtype), np.zeros((chunks, 2 * N_STATE), lanes.INDEX_DTYPE)
+        arrays = (np.zeros((1, scratch_size(p)), dtype),)
+    else:
+        chunks = min(chunks_for(N), -(-N // lanes.LANES))
+        arrays = (np.zeros((chunks, lanes.workspace_size(N_STATE, p)), dtype),
+                  np.zeros((chunks, 2 * N_STATE), lanes.INDEX_DTYPE))  # fmt: skip
+    _set_up_models(arrays[0], prm, p, N >= LANES_MIN_BATCH)
+    return arrays
 
 
 #: The step kernels' code for result arrays whose shapes are not those of the estimator's results.
@@ -284,7 +309,8 @@ class SquareRootEKF(BatchEstimator):
         self._out, self._out_arrays = None, ()  # the last out given to step, and the arrays behind it
         self.reset()
         # the kernel's trailing arguments: state, factor, parameters, scratch (the arrays are updated in place)
-        self._state = (self._X, self._S, self._prm) + scratch_arrays(self.num_vehicles, self.n_meas, self.dtype)
+        scratch = scratch_arrays(self.num_vehicles, self.n_meas, self.dtype, self._prm)
+        self._state = (self._X, self._S, self._prm) + scratch
         inputs = tuple(np.zeros(shape) for shape in self._input_shapes)  # the form the kernel takes
         compile_closed(self._step, inputs + outputs.empty(self.num_vehicles, self.n_meas) + self._state)
 

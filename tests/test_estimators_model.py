@@ -92,11 +92,13 @@ def test_speed_estimate_is_projected_onto_forward_motion():
         assert out["vx"][0] >= 0.0
 
 
-def test_nonzeros_rewritten_on_every_step():
-    # the one-vehicle and lane kernels keep the model arrays from step to step and zero them once:
-    # each build must write every entry that another state can make nonzero (held wheels both ways)
+def test_step_entries_rewritten_on_every_step():
+    # the one-vehicle and lane kernels keep the model arrays from step to step and set them up once
+    # (zeros and constant entries): each build must write every other entry that a state can make
+    # nonzero (held wheels both ways)
     p = E.model.VARIANTS["observable"]
-    kept = [np.zeros((13, 13)), np.zeros(13), np.zeros(13), np.zeros((p, 13)), np.zeros(p), np.zeros(p)]
+    A, b, bw, C, dv, y_kept = np.zeros((13, 13)), np.zeros(13), np.zeros(13), np.zeros((p, 13)), np.zeros(p), np.zeros(p)
+    E.model.build_constant_entries(P.packed(T), p, A, bw, C, dv)
     states = [([60.0, 60.0, 0.0, 0.5], [1500.0, 1500.0, 1000.0, 1000.0], [700.0] * 4, 20.0),
               ([60.0, 60.0, 60.0, 60.0], [1500.0, -200.0, 1000.0, 1000.0], [0.0] * 4, 19.8),
               ([0.0, 0.0, 0.0, 0.0], [3000.0, 3000.0, 2000.0, 2000.0], [900.0] * 4, 0.2),
@@ -104,7 +106,7 @@ def test_nonzeros_rewritten_on_every_step():
     for omega, Fx, Tb, vx in states + states[::-1]:
         X = np.array([vx, 0.5, 0.1, *omega, *Fx, 800.0, -400.0])
         y = np.array([-5.0, 1.0, 0.1, *omega])
-        E.model.build_nonzeros(X, np.array(Tb), y, 0.05, P.packed(T), p, *kept)
-        A, b, Bw, C, Dv, y_full = (m[0] for m in E.linear_model(X, np.array(Tb), y, 0.05, P, T, "observable"))
-        for got, want in zip(kept, (A, b, np.diag(Bw), C, np.diag(Dv), y_full)):
+        E.model.build_step_entries(X, np.array(Tb), y, 0.05, P.packed(T), p, A, b, C, dv, y_kept)
+        A1, b1, Bw1, C1, Dv1, y1 = (m[0] for m in E.linear_model(X, np.array(Tb), y, 0.05, P, T, "observable"))
+        for got, want in zip((A, b, bw, C, dv, y_kept), (A1, b1, np.diag(Bw1), C1, np.diag(Dv1), y1)):
             np.testing.assert_array_equal(got, want)
