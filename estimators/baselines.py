@@ -31,7 +31,7 @@ from .jit import NO_REFCOUNT
 from .kinematics import slip_ratio, wheel_heading_speeds
 from .model import N_STATE, linear_model
 from .params import IDX, EstimatorParams
-from .srekf import _report
+from .srekf import REPORT_ROWS, _report
 
 _T, _Lf, _Lr, _Tf, _Tr, _Rw = IDX["dt"], IDX["Lf"], IDX["Lr"], IDX["Tf"], IDX["Tr"], IDX["Rw"]
 _m, _Iz, _Iw, _vmin = IDX["m"], IDX["Iz"], IDX["Iw"], IDX["slip_v_min"]
@@ -60,6 +60,7 @@ class _FilterpyBaseline(BatchEstimator):
     def __init__(self, params: EstimatorParams | None = None, variant: str = "observable", dt: float = 0.01,
                  num_vehicles: int = 1):  # fmt: skip
         super().__init__(params, variant, dt, num_vehicles)
+        self._report_scratch = np.zeros((REPORT_ROWS, 1))
         self.reset()
 
     def _transition(self, A0, b):
@@ -85,7 +86,8 @@ class _FilterpyBaseline(BatchEstimator):
             A0 = A.copy()
             A0[0, 1] = A0[1, 0] = 0.0
             xp, x1, P1, nis = self._filter_step(f, self._transition(A0, b), A0, Bw @ Bw.T, C, Dv @ Dv.T, yv)
-            _report(v, x1, upper_factor(P1), Y[v], d[v], self._prm, yv - C @ xp, nis, res)
+            _report(v, 1, x1[:, None], upper_factor(P1)[:, :, None], Y, d, self._prm, (yv - C @ xp)[:, None],
+                    np.array([nis]), res, self._report_scratch)
         return outputs.as_dicts(*res) if out is None else out
 
 

@@ -78,7 +78,7 @@ def run(repeats: int = 7, variant: str = "observable") -> list[dict]:
 
 
 @njit(cache=True, **NO_REFCOUNT)
-def _no_op(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf):
+def _no_op(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, rbuf):
     """Takes the one-vehicle kernel's arguments and does nothing: the cost of the call itself."""
     return 0
 
@@ -96,7 +96,8 @@ def split(repeats: int = 25, steps: int = 2000) -> list[dict]:
         "step(), in all": lambda: est.step(Tb, y, d),
         "step(..., out=previous result), in all": lambda: est.step(Tb, y, d, out=previous),
         "the compiled step, results preallocated": lambda: kernel(Tb, y, d, *results, *state),
-        "– of which calling a compiled no-op with the same 10 arrays": lambda: _no_op(Tb, y, d, *results, *state),
+        f"– of which calling a compiled no-op with the same {3 + len(results) + len(state)} arrays":
+            lambda: _no_op(Tb, y, d, *results, *state),
         "the 19 result views in their two dictionaries": lambda: outputs.as_dicts(*results),
         "the three result arrays": lambda: (np.empty(shape_s), np.empty(shape_v), np.empty(shape_i)),
     }

@@ -193,7 +193,8 @@ def count_srekf_step(variant: str = "observable", params: EstimatorParams | None
     prm, buf = params.packed(dt).tolist(), np.zeros((1, srekf.scratch_size(p)), object)
     _KERNELS["_set_up_models"](buf, prm, p, False)  # once per estimator, not counted
     Flop.reset()
-    _KERNELS["_run_range"](0, 1, Xc, Sc, _counting(Tb), _counting(y), _counting(steer), prm, p, res, buf[0])
+    _KERNELS["_run_range"](0, 1, Xc, Sc, _counting(Tb), _counting(y), _counting(steer), prm, p, res, buf[0],
+                           np.zeros(srekf.REPORT_ROWS + 1, object))  # fmt: skip
     return _tally()
 
 

@@ -24,6 +24,14 @@ from .params import EstimatorParams
 
 
 @njit(cache=True, **NO_REFCOUNT)
+def heading_speed(vx, vy, r, c, s, i, Lf, Tf, Tr):
+    """``Vc`` (m/s) of wheel ``i`` (0–3: fl, fr, rl, rr) from ``c, s = cos δ, sin δ``."""
+    if i < 2:
+        return (vx + (Tf if i == 1 else -Tf) * r) * c + (vy + Lf * r) * s
+    return vx + (Tr if i == 3 else -Tr) * r
+
+
+@njit(cache=True, **NO_REFCOUNT)
 def wheel_heading_speeds(vx, vy, r, steer, Lf, Lr, Tf, Tr):
     """``Vc`` (m/s) of the four wheels and the ``d Vc / d(vx, vy, r)`` factors: ``(Vc, c, s, kf)``.
 
@@ -33,8 +41,8 @@ def wheel_heading_speeds(vx, vy, r, steer, Lf, Lr, Tf, Tr):
     """
     c = np.cos(steer)
     s = np.sin(steer)
-    lat_f = (vy + Lf * r) * s
-    vc = ((vx - Tf * r) * c + lat_f, (vx + Tf * r) * c + lat_f, vx - Tr * r, vx + Tr * r)
+    vc = (heading_speed(vx, vy, r, c, s, 0, Lf, Tf, Tr), heading_speed(vx, vy, r, c, s, 1, Lf, Tf, Tr),
+          heading_speed(vx, vy, r, c, s, 2, Lf, Tf, Tr), heading_speed(vx, vy, r, c, s, 3, Lf, Tf, Tr))  # fmt: skip
     return vc, c, s, Lf * s
 
 

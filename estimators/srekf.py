@@ -12,7 +12,7 @@ from .linalg import carve, chunks_for, step_one, workspace_size
 from .base import INPUT_NAMES, BatchEstimator, shape_error
 from .model import N_MEAS, N_STATE, build_constant_entries, build_step_entries, constrain
 from .params import IDX, EstimatorParams
-from .kinematics import slip_ratio, wheel_heading_speeds
+from .kinematics import heading_speed, slip_ratio
 
 _Lf, _Lr, _Tf, _Tr, _Rw = IDX["Lf"], IDX["Lr"], IDX["Tf"], IDX["Tr"], IDX["Rw"]
 _vmin, _sw = IDX["slip_v_min"], IDX["sigma_omega"]
@@ -47,46 +47,82 @@ def _check_inputs(Tb, Y, steer, N):
     return 0
 
 
+#: Rows of the float64 scratch of :func:`_report` (rows x lanes): cos δ, sin δ, a wheel-centre
+#: speed's gradient over vx, vy, r (three rows), the wheel's slip derivatives over it and over
+#: ``R ω``, and a variance.
+REPORT_ROWS = 8
+
+
 @njit(cache=True, **NO_REFCOUNT)
-def _row_norm(S, i):
-    """``|S[i]|``: the standard deviation of state ``i`` when ``P = S Sᵀ``. The whole row is summed,
-    zeros left of the diagonal included: a loop of fixed length (:data:`N_STATE`), which the
-    compiler unrolls."""
-    s2 = 0.0
+def _row_variance(S, i, w, out):
+    """``out[l] = |S[i, :, l]|²`` for the lanes ``l < w`` of ``S`` (13, 13, L): the variance of state
+    ``i`` when ``P = S Sᵀ``. The whole row, zeros left of the diagonal included; the lanes innermost."""
     for j in range(N_STATE):
-        s2 += S[i, j] * S[i, j]
-    return np.sqrt(s2)
+        for l in range(w):
+            t = S[i, j, l] * S[i, j, l]
+            out[l] = t if j == 0 else out[l] + t
 
 
 @njit(cache=True, **NO_REFCOUNT)
-def _report(v, X, S, ym, steer, prm, innovation, nis, res):
-    """Write vehicle ``v``'s results into ``res``, the arrays of :func:`estimators.outputs.empty`, after its update.
+def _speed_variance(S, g, w, out):
+    """``out[l] = |g[:, l] S[:3, :, l]|²``: the variance of ``g · (vx, vy, r)`` with the gradient
+    rows ``g`` (3, L); whole rows (``S[1, 0]``, ``S[2, :2]`` are zero)."""
+    for j in range(N_STATE):
+        for l in range(w):
+            t = g[0, l] * S[0, j, l] + g[1, l] * S[1, j, l] + g[2, l] * S[2, j, l]
+            out[l] = t * t if j == 0 else out[l] + t * t
 
-    ``S`` (upper triangular, :data:`N_STATE` states) gives the standard deviations; a slip's
-    combines that of its wheel-centre speed (a gradient over vx, vy, r) and the wheel-speed noise.
+
+@njit(cache=True, **NO_REFCOUNT)
+def _report(v0, w, x, S, Y, steer, prm, innovation, nis, res, scratch):
+    """Write the results of vehicles ``v0`` to ``v0 + w - 1`` after their update into ``res``, the
+    arrays of :func:`estimators.outputs.empty`. Vehicle ``v0 + l`` is lane ``l`` of ``x`` (13, L),
+    ``S`` (13, 13, L; upper triangular, zeros below), ``innovation`` (p, L) and ``nis`` (L,) (one
+    vehicle: L = 1); ``scratch`` is a C-contiguous float64 array (:data:`REPORT_ROWS`, L). Every
+    loop runs over the lanes innermost, which the compiler vectorises where the arrays it writes
+    are contiguous: the sums go into ``scratch``, whose rows are.
+
+    ``S`` gives the standard deviations; a slip's combines that of its wheel-centre speed (a
+    gradient over vx, vy, r) and the wheel-speed noise.
     """
     scalars, vectors, inn = res
+    ym, st, ib = Y[v0:v0 + w], steer[v0:v0 + w], inn[v0:v0 + w]
+    Lf, Tf, Tr, Rw, vmin = prm[_Lf], prm[_Tf], prm[_Tr], prm[_Rw], prm[_vmin]
+    c, s, g, dvc, drw, var = scratch[0], scratch[1], scratch[2:5], scratch[5], scratch[6], scratch[7]
     for k, i in ((0, 0), (1, 1), (2, 2), (3, 11), (4, 12)):  # vx, vy, r, Fyf, Fyr: state i into row k
-        scalars[k, v] = X[i]
-        scalars[k + outputs.STD_S, v] = _row_norm(S, i)
-    for w in range(4):  # omega (states 3-6), Fx (7-10)
-        for k, i in ((outputs.OMEGA, 3 + w), (outputs.FX, 7 + w)):
-            vectors[k, v, w] = X[i]
-            vectors[k + outputs.STD_V, v, w] = _row_norm(S, i)
-    vc, c, s, kf = wheel_heading_speeds(X[0], X[1], X[2], steer, prm[_Lf], prm[_Lr], prm[_Tf], prm[_Tr])
-    grads = ((c, s, kf - prm[_Tf] * c), (c, s, kf + prm[_Tf] * c), (1.0, 0.0, -prm[_Tr]), (1.0, 0.0, prm[_Tr]))
-    for i in range(4):
-        g0, g1, g2 = grads[i]
-        lam, dvc, drw = slip_ratio(vc[i], prm[_Rw] * ym[3 + i], prm[_vmin])
-        var_vc = 0.0
-        for j in range(N_STATE):  # |g S[:3]|², the rows whole (S[1, 0], S[2, :2] are zero)
-            t = g0 * S[0, j] + g1 * S[1, j] + g2 * S[2, j]
-            var_vc += t * t
-        vectors[outputs.SLIP, v, i] = lam
-        vectors[outputs.SLIP + outputs.STD_V, v, i] = np.sqrt(dvc * dvc * var_vc + (drw * prm[_Rw] * prm[_sw]) ** 2)
-    scalars[outputs.NIS, v] = nis
+        value, std = scalars[k, v0:v0 + w], scalars[k + outputs.STD_S, v0:v0 + w]
+        _row_variance(S, i, w, var)
+        for l in range(w):
+            value[l] = x[i, l]
+            std[l] = np.sqrt(var[l])
+    for wheel in range(4):  # omega (states 3-6), Fx (7-10)
+        for k, i in ((outputs.OMEGA, 3 + wheel), (outputs.FX, 7 + wheel)):
+            value, std = vectors[k, v0:v0 + w, wheel], vectors[k + outputs.STD_V, v0:v0 + w, wheel]
+            _row_variance(S, i, w, var)
+            for l in range(w):
+                value[l] = x[i, l]
+                std[l] = np.sqrt(var[l])
+    for l in range(w):  # calls of the math library: a loop of their own (not vectorised)
+        c[l] = np.cos(st[l])
+        s[l] = np.sin(st[l])
+    for i in range(4):  # gradients: fl (c, s, kf - Tf c), fr (c, s, kf + Tf c), rl (1, 0, -Tr), rr (1, 0, Tr)
+        lam, std = vectors[outputs.SLIP, v0:v0 + w, i], vectors[outputs.SLIP + outputs.STD_V, v0:v0 + w, i]
+        for l in range(w):
+            g[0, l] = c[l] if i < 2 else 1.0
+            g[1, l] = s[l] if i < 2 else 0.0
+            g[2, l] = Lf * s[l] + (Tf if i == 1 else -Tf) * c[l] if i < 2 else (Tr if i == 3 else -Tr)
+        for l in range(w):
+            vc = heading_speed(x[0, l], x[1, l], x[2, l], c[l], s[l], i, Lf, Tf, Tr)
+            lam[l], dvc[l], drw[l] = slip_ratio(vc, Rw * ym[l, 3 + i], vmin)
+        _speed_variance(S, g, w, var)
+        for l in range(w):
+            std[l] = np.sqrt(dvc[l] * dvc[l] * var[l] + (drw[l] * Rw * prm[_sw]) ** 2)
+    nis_row = scalars[outputs.NIS, v0:v0 + w]
+    for l in range(w):
+        nis_row[l] = nis[l]
     for i in range(innovation.shape[0]):
-        inn[v, i] = innovation[i]
+        for l in range(w):
+            ib[l, i] = innovation[i, l]
 
 
 @njit(cache=True)
@@ -113,8 +149,9 @@ def _model_views(buf, p):
 
 
 @njit(cache=True, **NO_REFCOUNT)
-def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf):
-    """Step vehicles ``lo:hi`` one at a time; results into ``res`` (:func:`_report`).
+def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf, rbuf):
+    """Step vehicles ``lo:hi`` one at a time; results into ``res`` (:func:`_report`, its scratch
+    and the step's NIS in ``rbuf``).
 
     The model matrices live in ``buf`` (:func:`_model_views`; their constant entries and zeros
     as :func:`scratch_arrays` sets them up), and :func:`estimators.model.build_step_entries`
@@ -122,15 +159,17 @@ def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf):
     """
     ws = carve(buf, N_STATE, p, N_STATE)
     A, b, Bw, bw, C, Dv, dv, y = _model_views(buf, p)
+    rbuf1 = rbuf.reshape((REPORT_ROWS + 1, 1))  # the report's scratch, then the NIS
     for v in range(lo, hi):
         build_step_entries(X[v], Tb[v], Y[v], steer[v], prm, p, A, b, C, dv, y)
-        nis = step_one(0, N_STATE, X[v], S[v], A, b, Bw, C, Dv, y, X[v], S[v], ws)
+        rbuf1[REPORT_ROWS, 0] = step_one(0, N_STATE, X[v], S[v], A, b, Bw, C, Dv, y, X[v], S[v], ws)
         constrain(X[v], p)
-        _report(v, X[v], S[v], Y[v], steer[v], prm, ws[6], nis, res)
+        x, Sv, innovation = X[v][:, None], S[v][:, :, None], ws[6][:, None]  # one lane
+        _report(v, 1, x, Sv, Y, steer, prm, innovation, rbuf1[REPORT_ROWS], res, rbuf1)
 
 
 @njit(cache=True, **NO_REFCOUNT)
-def _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf, ibuf):
+def _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf, ibuf, rbuf):
     """:func:`_run_range` in blocks of :data:`estimators.lanes.LANES` vehicles (:func:`estimators.lanes.step_block`),
     ``lo`` a multiple of it; the state in lane blocks: vehicle ``v`` is lane ``v % LANES`` of block
     ``v // LANES`` of ``X`` (blocks, 13, LANES) and ``S`` (blocks, 13, 13, LANES)."""
@@ -138,28 +177,29 @@ def _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf, ibuf):
     mats, scratch = lanes.carve(buf, n, p)
     A, b, bw, C, dv, y = mats
     innovation, nis = scratch[3], scratch[5]
+    rbuf_l = rbuf.reshape((REPORT_ROWS, lanes.LANES))
     for v0 in range(lo, hi, lanes.LANES):
         w = min(lanes.LANES, hi - v0)
         x, Sl = X[v0 // lanes.LANES], S[v0 // lanes.LANES]
         for l in range(w):  # the model's constant entries and zeros stay (see _run_range)
             v = v0 + l
-            build_step_entries(x[:, l], Tb[v], Y[v], steer[v], prm, p, A[:, :, l], b[:, l], C[:, :, l], dv[:, l], y[:, l])
+            build_step_entries(x[:, l], Tb[v], Y[v], steer[v], prm, p, A[:, :, l], b[:, l], C[:, :, l], dv[:, l],
+                               y[:, l])  # fmt: skip
         lanes.step_block(w, (x, Sl) + mats, scratch, ibuf)
         for l in range(w):
-            v = v0 + l
             constrain(x[:, l], p)
-            _report(v, x[:, l], Sl[:, :, l], Y[v], steer[v], prm, innovation[:, l], nis[l], res)
+        _report(v0, w, x, Sl, Y, steer, prm, innovation, nis, res, rbuf_l)
 
 
 @njit(cache=True, parallel=True)
-def _run_parallel(N, X, S, Tb, Y, steer, prm, p, res, buf, ibuf):
+def _run_parallel(N, X, S, Tb, Y, steer, prm, p, res, buf, ibuf, rbuf):
     """:func:`_run_lanes` of ``N`` vehicles over ``buf.shape[0]`` threads' chunks of whole lane blocks."""
     chunks = buf.shape[0]
     blocks = X.shape[0]
     for c in prange(chunks):
         lo = min(N, c * blocks // chunks * lanes.LANES)
         hi = min(N, (c + 1) * blocks // chunks * lanes.LANES)
-        _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf[c], ibuf[c])
+        _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf[c], ibuf[c], rbuf[c])
 
 
 #: Batches of at least this many vehicles are stepped in lane blocks, smaller ones one vehicle at a time.
@@ -183,16 +223,18 @@ def _set_up_models(buf, prm, p, in_lanes):
 
 def scratch_arrays(N: int, p: int, dtype, prm: np.ndarray) -> tuple:
     """The scratch arrays that :func:`step_kernel`'s kernel for a batch of ``N`` takes last:
-    ``(buf,)`` (one vehicle at a time) or ``(buf, ibuf)`` (lane blocks), one row per thread chunk.
-    Zeroed, then the model's constant entries for the packed parameters ``prm`` written: the
-    kernels rely on both, on the zeros of the model that no step writes and on those that the lane
-    blocks' first QR leaves at every step (:func:`estimators.lanes.structured`)."""
+    ``(buf, rbuf)`` (one vehicle at a time) or ``(buf, ibuf, rbuf)`` (lane blocks), one row per
+    thread chunk, ``rbuf`` the float64 scratch of :func:`_report` (for one vehicle with a slot for
+    the NIS). Zeroed, then the model's constant entries for the packed parameters ``prm`` written:
+    the kernels rely on both, on the zeros of the model that no step writes and on those that the
+    lane blocks' first QR leaves at every step (:func:`estimators.lanes.structured`)."""
     if N < LANES_MIN_BATCH:
-        arrays = (np.zeros((1, scratch_size(p)), dtype),)
+        arrays = (np.zeros((1, scratch_size(p)), dtype), np.zeros((1, REPORT_ROWS + 1)))
     else:
         chunks = min(chunks_for(N), -(-N // lanes.LANES))
         arrays = (np.zeros((chunks, lanes.workspace_size(N_STATE, p)), dtype),
-                  np.zeros((chunks, 2 * N_STATE), lanes.INDEX_DTYPE))  # fmt: skip
+                  np.zeros((chunks, 2 * N_STATE), lanes.INDEX_DTYPE),
+                  np.zeros((chunks, REPORT_ROWS * lanes.LANES)))  # fmt: skip
     _set_up_models(arrays[0], prm, p, N >= LANES_MIN_BATCH)
     return arrays
 
@@ -211,7 +253,7 @@ def _results_fit(scalars, vectors, inn, N):
 
 
 @njit(cache=True, **NO_REFCOUNT)
-def _step_one_by_one(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf):
+def _step_one_by_one(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, rbuf):
     """Check the result arrays (:data:`BAD_RESULTS`) and the inputs (:func:`_check_inputs`'s
     code), nothing updated unless both pass (0), then step every vehicle one at a time (batches
     below :data:`LANES_MIN_BATCH`); results into the arrays of :func:`estimators.outputs.empty`,
@@ -220,12 +262,12 @@ def _step_one_by_one(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf):
         return BAD_RESULTS
     bad = _check_inputs(Tb, Y, steer, X.shape[0])
     if bad == 0:
-        _run_range(0, X.shape[0], X, S, Tb, Y, steer, prm, inn.shape[1], (scalars, vectors, inn), buf[0])
+        _run_range(0, X.shape[0], X, S, Tb, Y, steer, prm, inn.shape[1], (scalars, vectors, inn), buf[0], rbuf[0])
     return bad
 
 
 @njit(cache=True, **NO_REFCOUNT)
-def _step_in_lanes(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, ibuf):
+def _step_in_lanes(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, ibuf, rbuf):
     """:func:`_step_one_by_one` in lane blocks, over ``buf.shape[0]`` threads' chunks (1: on this thread);
     the state in lane blocks (:func:`_run_lanes`), the number of vehicles that of the results."""
     N, p = inn.shape[0], inn.shape[1]
@@ -235,9 +277,9 @@ def _step_in_lanes(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, ibuf):
     bad = _check_inputs(Tb, Y, steer, N)
     res = (scalars, vectors, inn)
     if bad == 0 and buf.shape[0] == 1:
-        _run_lanes(0, N, X, S, Tb, Y, steer, prm, p, res, buf[0], ibuf[0])
+        _run_lanes(0, N, X, S, Tb, Y, steer, prm, p, res, buf[0], ibuf[0], rbuf[0])
     elif bad == 0:
-        _run_parallel(N, X, S, Tb, Y, steer, prm, p, res, buf, ibuf)
+        _run_parallel(N, X, S, Tb, Y, steer, prm, p, res, buf, ibuf, rbuf)
     return bad
 
 
