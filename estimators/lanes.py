@@ -257,6 +257,12 @@ def step_block(w, model, scratch, idx):
 
 
 @njit(cache=True)
+def block_count(N):
+    """Number of lane blocks that hold ``N`` vehicles (the last one partly used)."""
+    return -(-N // LANES)
+
+
+@njit(cache=True)
 def workspace_size(n, p):
     """Length of the flat buffer that :func:`carve` splits."""
     return LANES * (n * n + p * n + 2 * n * n + (n + 1) * (n + p) + 3 * n + 3 * p + 5)

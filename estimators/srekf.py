@@ -231,7 +231,7 @@ def scratch_arrays(N: int, p: int, dtype, prm: np.ndarray) -> tuple:
     if N < LANES_MIN_BATCH:
         arrays = (np.zeros((1, scratch_size(p)), dtype), np.zeros((1, REPORT_ROWS + 1)))
     else:
-        chunks = min(chunks_for(N), -(-N // lanes.LANES))
+        chunks = min(chunks_for(N), lanes.block_count(N))
         arrays = (np.zeros((chunks, lanes.workspace_size(N_STATE, p)), dtype),
                   np.zeros((chunks, 2 * N_STATE), lanes.INDEX_DTYPE),
                   np.zeros((chunks, REPORT_ROWS * lanes.LANES)))  # fmt: skip
@@ -271,7 +271,7 @@ def _step_in_lanes(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, ibuf, rb
     """:func:`_step_one_by_one` in lane blocks, over ``buf.shape[0]`` threads' chunks (1: on this thread);
     the state in lane blocks (:func:`_run_lanes`), the number of vehicles that of the results."""
     N, p = inn.shape[0], inn.shape[1]
-    fit = _results_fit(scalars, vectors, inn, N) and X.shape[0] == -(-N // lanes.LANES)
+    fit = _results_fit(scalars, vectors, inn, N) and X.shape[0] == lanes.block_count(N)
     if not (fit and buf.shape[1] == lanes.workspace_size(N_STATE, p)):
         return BAD_RESULTS
     bad = _check_inputs(Tb, Y, steer, N)
@@ -359,7 +359,7 @@ class SquareRootEKF(BatchEstimator):
     def _set_prior(self, X: np.ndarray, std: np.ndarray, idx: np.ndarray) -> None:
         N, L = self.num_vehicles, lanes.LANES
         if not hasattr(self, "_X"):  # a batch stepped in lane blocks keeps its state in them (_run_lanes)
-            vehicles, lane_axis = ((N,), ()) if N < LANES_MIN_BATCH else ((-(-N // L),), (L,))
+            vehicles, lane_axis = ((N,), ()) if N < LANES_MIN_BATCH else ((lanes.block_count(N),), (L,))
             self._X = np.zeros(vehicles + (N_STATE,) + lane_axis, dtype=self.dtype)
             self._S = np.zeros(vehicles + (N_STATE, N_STATE) + lane_axis, dtype=self.dtype)
         diag = np.arange(N_STATE)
