@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .jit import NO_REFCOUNT
+from .jit import NO_REFCOUNT, c_view
 from .linalg import _FAST
 
 #: Vehicles per block: enough for full vector registers, small enough for the block's
@@ -279,8 +279,8 @@ def carve(buf, n, p):
     o1 = o0 + p * n * L
     o2 = o1 + 2 * n * n * L
     o3 = o2 + (n + 1) * (n + p) * L
-    A, C = buf[:o0].reshape((n, n, L)), buf[o0:o1].reshape((p, n, L))
-    Mw, Wt = buf[o1:o2].reshape((n, 2 * n, L)), buf[o2:o3].reshape((n + 1, n + p, L))
+    A, C = c_view(buf, 0, (n, n, L)), c_view(buf, o0, (p, n, L))
+    Mw, Wt = c_view(buf, o1, (n, 2 * n, L)), c_view(buf, o2, (n + 1, n + p, L))
     o4 = o3 + n * L
     o5 = o4 + n * L
     o6 = o5 + p * L
@@ -288,7 +288,7 @@ def carve(buf, n, p):
     o8 = o7 + n * L
     o9 = o8 + p * L
     o10 = o9 + 4 * L
-    b, bw, dv = buf[o3:o4].reshape((n, L)), buf[o4:o5].reshape((n, L)), buf[o5:o6].reshape((p, L))
-    y, xp, res = buf[o6:o7].reshape((p, L)), buf[o7:o8].reshape((n, L)), buf[o8:o9].reshape((p, L))
-    V, nis = buf[o9:o10].reshape((4, L)), buf[o10:o10 + L]
+    b, bw, dv = c_view(buf, o3, (n, L)), c_view(buf, o4, (n, L)), c_view(buf, o5, (p, L))
+    y, xp, res = c_view(buf, o6, (p, L)), c_view(buf, o7, (n, L)), c_view(buf, o8, (p, L))
+    V, nis = c_view(buf, o9, (4, L)), buf[o10:o10 + L]
     return (A, b, bw, C, dv, y), (Mw, Wt, xp, res, V, nis)

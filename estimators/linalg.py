@@ -38,7 +38,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from .jit import NO_REFCOUNT
+from .jit import NO_REFCOUNT, c_view
 
 FORMS: dict[str, int] = {"structured": 0, "literal": 1}
 
@@ -310,8 +310,8 @@ def carve(buf, n, p, q):
     o5 = o4 + (n + p) * (n + q + p)
     o6 = o5 + p
     o7 = o6 + n + q + p
-    return (buf[:o0].reshape((n, q + n)), buf[o0:o1].reshape((n, n)), buf[o1:o2].reshape((n + 1, n + p)),
-            buf[o2:o3].reshape((p, p)), buf[o3:o4], buf[o4:o5].reshape((n + p, n + q + p)), buf[o5:o6], buf[o6:o7])
+    return (c_view(buf, 0, (n, q + n)), c_view(buf, o0, (n, n)), c_view(buf, o1, (n + 1, n + p)),
+            c_view(buf, o2, (p, p)), buf[o3:o4], c_view(buf, o4, (n + p, n + q + p)), buf[o5:o6], buf[o6:o7])
 
 
 @njit(cache=True)

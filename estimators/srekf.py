@@ -7,7 +7,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import lanes, outputs
-from .jit import NO_REFCOUNT
+from .jit import NO_REFCOUNT, c_view
 from .linalg import carve, chunks_for, step_one, workspace_size
 from .base import INPUT_NAMES, BatchEstimator, shape_error
 from .model import N_MEAS, N_STATE, build_constant_entries, build_step_entries, constrain
@@ -21,7 +21,7 @@ _vmin, _sw = IDX["slip_v_min"], IDX["sigma_omega"]
 @njit(cache=True, **NO_REFCOUNT)
 def _finite(a):
     """Whether every entry of the C-contiguous ``a`` is finite (a loop over a flat view: no temporary array)."""
-    for v in a.reshape(a.size):
+    for v in c_view(a, 0, (a.size,)):
         if not np.isfinite(v):
             return False
     return True
@@ -137,15 +137,15 @@ def _model_views(buf, p):
     ``(A, b, Bw, bw, C, Dv, dv, y)``, ``bw`` and ``dv`` strided views of the diagonals."""
     n = N_STATE
     o = workspace_size(n, p, n)
-    A = buf[o:o + n * n].reshape((n, n))
-    Bw_flat = buf[o + n * n:o + 2 * n * n]
+    A, Bw = c_view(buf, o, (n, n)), c_view(buf, o + n * n, (n, n))
+    bw = buf[o + n * n:o + 2 * n * n:n + 1]
     o += 2 * n * n
     b = buf[o:o + n]
-    C = buf[o + n:o + n + p * n].reshape((p, n))
+    C = c_view(buf, o + n, (p, n))
     o += n + p * n
-    Dv_flat = buf[o:o + p * p]
+    Dv, dv = c_view(buf, o, (p, p)), buf[o:o + p * p:p + 1]
     y = buf[o + p * p:o + p * p + p]
-    return A, b, Bw_flat.reshape((n, n)), Bw_flat[::n + 1], C, Dv_flat.reshape((p, p)), Dv_flat[::p + 1], y
+    return A, b, Bw, bw, C, Dv, dv, y
 
 
 @njit(cache=True, **NO_REFCOUNT)
@@ -159,7 +159,7 @@ def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf, rbuf):
     """
     ws = carve(buf, N_STATE, p, N_STATE)
     A, b, Bw, bw, C, Dv, dv, y = _model_views(buf, p)
-    rbuf1 = rbuf.reshape((REPORT_ROWS + 1, 1))  # the report's scratch, then the NIS
+    rbuf1 = c_view(rbuf, 0, (REPORT_ROWS + 1, 1))  # the report's scratch, then the NIS
     for v in range(lo, hi):
         build_step_entries(X[v], Tb[v], Y[v], steer[v], prm, p, A, b, C, dv, y)
         rbuf1[REPORT_ROWS, 0] = step_one(0, N_STATE, X[v], S[v], A, b, Bw, C, Dv, y, X[v], S[v], ws)
@@ -177,7 +177,7 @@ def _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf, ibuf, rbuf):
     mats, scratch = lanes.carve(buf, n, p)
     A, b, bw, C, dv, y = mats
     innovation, nis = scratch[3], scratch[5]
-    rbuf_l = rbuf.reshape((REPORT_ROWS, lanes.LANES))
+    rbuf_l = c_view(rbuf, 0, (REPORT_ROWS, lanes.LANES))
     for v0 in range(lo, hi, lanes.LANES):
         w = min(lanes.LANES, hi - v0)
         x, Sl = X[v0 // lanes.LANES], S[v0 // lanes.LANES]
