@@ -84,7 +84,7 @@ from numba import njit
 
 from .jit import NO_REFCOUNT
 from .params import IDX, EstimatorParams
-from .kinematics import slip_ratio, wheel_heading_speeds
+from .kinematics import heading_speed, slip_ratio
 
 N_STATE = 13
 N_MEAS = 7
@@ -208,19 +208,20 @@ def build_step_entries(X, Tb, y_meas, steer, prm, n_meas, A, b, C, dv, y):
     if n_meas == 7:
         return
     vmin = prm[_vmin]
-    vc, c_, s_, kf = wheel_heading_speeds(X[0], X[1], X[2], steer, Lf, Lr, Tf, Tr)
+    kf = Lf * s  # a front wheel's d Vc / d r is kf - Tf c (fl) or kf + Tf c (fr)
     front_excess = rear_excess = 0.0  # the larger slip excess of the axle's two wheels
     for i in range(4):
         row = 7 + i
         front = i < 2
         if front:
-            C[row, 0] = c_
-            C[row, 1] = s_
-            C[row, 2] = kf + Tf * c_ if i == 1 else kf - Tf * c_
-        vbar = max(abs(vc[i]), vmin)
+            C[row, 0] = c
+            C[row, 1] = s
+            C[row, 2] = kf + Tf * c if i == 1 else kf - Tf * c
+        vc = heading_speed(X[0], X[1], X[2], c, s, i, Lf, Tf, Tr)
+        vbar = max(abs(vc), vmin)
         Fz = prm[_Fzf] if front else prm[_Fzr]
         C[row, 7 + i] = -vbar / (prm[_cs] * Fz)
-        s_hat = slip_ratio(vc[i], Rw * y_meas[3 + i], vmin)[0]
+        s_hat = slip_ratio(vc, Rw * y_meas[3 + i], vmin)[0]
         excess = max(abs(s_hat) - prm[_lrng], 0.0)
         if front:
             front_excess = max(front_excess, excess)
