@@ -1,7 +1,8 @@
 """Estimator timings (SPEC §11): ``python -m estimators.bench``.
 
-Every figure is the median over ``repeats`` rounds, in µs per vehicle-step, with the counted
-flops of :mod:`estimators.flops` beside it. A round times one block of back-to-back steps of
+Every figure is the median over ``repeats`` rounds, in µs per vehicle-step, with the fastest
+round (how far the machine's speed spread the rounds) and the counted flops of
+:mod:`estimators.flops` beside it; the targets are about the median. A round times one block of back-to-back steps of
 every case in turn (after a warm-up step each, which includes compilation), so that all rows'
 medians span the same stretch of time: a shared machine's speed changes from second to second,
 and rows timed one after the other would each see a different part of it. A step either
@@ -50,7 +51,8 @@ def _block_timer(est, N: int, steps: int, into_out: bool):
 
 
 def run(repeats: int = 7, variant: str = "observable") -> list[dict]:
-    """Time every estimator; one dict per row (estimator, N, dtype, results, µs per vehicle-step, flops, target)."""
+    """Time every estimator; one dict per row (estimator, N, dtype, results, µs per vehicle-step: the
+    median and the fastest round, flops, target)."""
     counted = {"SquareRootEKF": flops.count_srekf_step(variant)["total"], "FilterpyEKF": flops.filterpy_ekf_flops(
         p=SquareRootEKF(variant=variant).n_meas), "FilterpyUKF": flops.filterpy_ukf_flops(
         p=SquareRootEKF(variant=variant).n_meas), "ReferenceVelocity": None}  # fmt: skip
@@ -74,6 +76,7 @@ def run(repeats: int = 7, variant: str = "observable") -> list[dict]:
             t.append(block())
     for row, t in zip(rows, times):
         row["us_per_vehicle_step"] = float(np.median(t))
+        row["fastest_us"] = float(np.min(t))
     return rows
 
 
@@ -122,13 +125,13 @@ def split_markdown(rows: list[dict]) -> str:
 
 def markdown(rows: list[dict]) -> str:
     """The timing table as Markdown."""
-    lines = ["| estimator | N | dtype | results | µs / vehicle-step (median) | target µs | counted flops / step |",
-             "|---|---:|---|---|---:|---:|---:|"]  # fmt: skip
+    lines = ["| estimator | N | dtype | results | µs / vehicle-step (median) | fastest round | target µs "
+             "| counted flops / step |", "|---|---:|---|---|---:|---:|---:|---:|"]  # fmt: skip
     for r in rows:
         target = "" if r["target_us"] is None else f"≤ {r['target_us']:g}"
         fl = "" if r["flops"] is None else f"{r['flops']:,}"
         lines.append(f"| {r['estimator']} | {r['N']} | {r['dtype']} | {r['results']} | {r['us_per_vehicle_step']:.2f} "
-                     f"| {target} | {fl} |")
+                     f"| {r['fastest_us']:.2f} | {target} | {fl} |")
     return "\n".join(lines)
 
 

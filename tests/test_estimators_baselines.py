@@ -246,7 +246,7 @@ def test_flop_counter_runs_the_compiled_code_path():
 def test_bench_runs_and_prints_a_table():
     rows = bench.run(repeats=1)
     assert {r["estimator"] for r in rows} == {"SquareRootEKF", "FilterpyEKF", "FilterpyUKF", "ReferenceVelocity"}
-    assert all(r["us_per_vehicle_step"] > 0 for r in rows)
+    assert all(0 < r["fastest_us"] <= r["us_per_vehicle_step"] for r in rows)
     assert {(r["N"], r["dtype"]) for r in rows if r["results"] == "into out"} == {(1, "float64"), (1, "float32")}
     table = bench.markdown(rows)
     assert table.count("\n") == len(rows) + 1 and "≤ 15" in table and "≤ 3" in table
