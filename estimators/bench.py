@@ -2,10 +2,11 @@
 
 Every figure is the median over ``repeats`` rounds, in µs per vehicle-step, with the fastest
 round (how far the machine's speed spread the rounds) and the counted flops of
-:mod:`estimators.flops` beside it; the targets are about the median. A round times one block of back-to-back steps of
-every case in turn (after a warm-up step each, which includes compilation), so that all rows'
-medians span the same stretch of time: a shared machine's speed changes from second to second,
-and rows timed one after the other would each see a different part of it. A step either
+:mod:`estimators.flops` beside it; the targets are about the median. A round times one block of
+back-to-back steps of every case in turn (after a warm-up step each, which includes
+compilation), so that all rows' medians span the same stretch of time: a shared machine's speed
+changes from second to second, and rows timed one after the other would each see a different
+part of it. A step either
 returns its results in new arrays in a new dict (``results`` "new dict") or writes them into
 the dict of the step before (``out=``, "into out"). Targets (2-core CI machine): SR-EKF
 ≤ 15 µs for one vehicle, ≤ 3 µs per vehicle at N = 1024.
