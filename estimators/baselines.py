@@ -28,7 +28,7 @@ from numba import njit
 from . import outputs
 from .base import BatchEstimator
 from .jit import NO_REFCOUNT
-from .kinematics import slip_ratio, wheel_heading_speeds
+from .kinematics import heading_speed, slip_ratio
 from .model import N_STATE, linear_model
 from .params import IDX, EstimatorParams
 from .srekf import REPORT_ROWS, _report
@@ -219,12 +219,12 @@ def _reference_step(Tb, Y, steer, prm, decel_limit, accel_limit, vx, prev_w, pre
         scalars[0, v], scalars[1, v], scalars[2, v] = vx[v], 0.0, r
         scalars[3, v] = (Lr * prm[_m] * Y[v, 1] + prm[_Iz] * dr) / ((Lf + Lr) * c)  # Fyf
         scalars[4, v] = (Lf * prm[_m] * Y[v, 1] - prm[_Iz] * dr) / (Lf + Lr)  # Fyr
-        vc = wheel_heading_speeds(vx[v], 0.0, r, d, Lf, Lr, Tf, Tr)[0]
         for i in range(4):
             dw = (w[i] - prev_w[v, i]) / T if has_prev[v] else 0.0
             vectors[outputs.OMEGA, v, i] = w[i]
             vectors[outputs.FX, v, i] = (Tb[v, i] + prm[_Iw] * dw) / Rw
-            vectors[outputs.SLIP, v, i] = slip_ratio(vc[i], Rw * w[i], prm[_vmin])[0]
+            vc = heading_speed(vx[v], 0.0, r, c, s, i, Lf, Tf, Tr)
+            vectors[outputs.SLIP, v, i] = slip_ratio(vc, Rw * w[i], prm[_vmin])[0]
             for k in range(outputs.STD_V, outputs.N_VECTORS):
                 vectors[k, v, i] = np.nan
             prev_w[v, i] = w[i]

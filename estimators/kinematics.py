@@ -32,18 +32,13 @@ def heading_speed(vx, vy, r, c, s, i, Lf, Tf, Tr):
 
 
 @njit(cache=True, **NO_REFCOUNT)
-def wheel_heading_speeds(vx, vy, r, steer, Lf, Lr, Tf, Tr):
-    """``Vc`` (m/s) of the four wheels and the ``d Vc / d(vx, vy, r)`` factors: ``(Vc, c, s, kf)``.
-
-    ``Vc`` is a 4-tuple; ``c, s, kf`` are ``cos δ``, ``sin δ`` and ``Lf sin δ``; rows of the
-    Jacobian are ``fl (c, s, kf - Tf c)``, ``fr (c, s, kf + Tf c)``, ``rl (1, 0, -Tr)``,
-    ``rr (1, 0, Tr)``.
-    """
-    c = np.cos(steer)
-    s = np.sin(steer)
-    vc = (heading_speed(vx, vy, r, c, s, 0, Lf, Tf, Tr), heading_speed(vx, vy, r, c, s, 1, Lf, Tf, Tr),
-          heading_speed(vx, vy, r, c, s, 2, Lf, Tf, Tr), heading_speed(vx, vy, r, c, s, 3, Lf, Tf, Tr))  # fmt: skip
-    return vc, c, s, Lf * s
+def heading_speed_gradient(c, s, kf, i, Tf, Tr):
+    """``d Vc / d(vx, vy, r)`` of wheel ``i`` (:func:`heading_speed`) from ``c, s = cos δ, sin δ``
+    and ``kf = Lf sin δ``: fl ``(c, s, kf - Tf c)``, fr ``(c, s, kf + Tf c)``, rl ``(1, 0, -Tr)``,
+    rr ``(1, 0, Tr)``."""
+    if i < 2:
+        return c, s, (kf + Tf * c if i == 1 else kf - Tf * c)
+    return 1.0, 0.0, (Tr if i == 3 else -Tr)
 
 
 @njit(cache=True, **NO_REFCOUNT)
@@ -67,9 +62,10 @@ def slip_ratio(vc, r_omega, v_min):
 @njit(cache=True)
 def _slip_batch(vx, vy, r, omega, steer, prm, out):
     for v in range(vx.shape[0]):
-        vc = wheel_heading_speeds(vx[v], vy[v], r[v], steer[v], prm[0], prm[1], prm[2], prm[3])[0]
+        c, s = np.cos(steer[v]), np.sin(steer[v])
         for i in range(4):
-            out[v, i] = slip_ratio(vc[i], prm[4] * omega[v, i], prm[5])[0]
+            vc = heading_speed(vx[v], vy[v], r[v], c, s, i, prm[0], prm[2], prm[3])
+            out[v, i] = slip_ratio(vc, prm[4] * omega[v, i], prm[5])[0]
 
 
 def slip(vx, vy, r, omega, steer, params: EstimatorParams | None = None) -> np.ndarray:

@@ -84,7 +84,7 @@ from numba import njit
 
 from .jit import NO_REFCOUNT
 from .params import IDX, EstimatorParams
-from .kinematics import heading_speed, slip_ratio
+from .kinematics import heading_speed, heading_speed_gradient, slip_ratio
 
 N_STATE = 13
 N_MEAS = 7
@@ -208,15 +208,13 @@ def build_step_entries(X, Tb, y_meas, steer, prm, n_meas, A, b, C, dv, y):
     if n_meas == 7:
         return
     vmin = prm[_vmin]
-    kf = Lf * s  # a front wheel's d Vc / d r is kf - Tf c (fl) or kf + Tf c (fr)
+    kf = Lf * s
     front_excess = rear_excess = 0.0  # the larger slip excess of the axle's two wheels
     for i in range(4):
         row = 7 + i
         front = i < 2
-        if front:
-            C[row, 0] = c
-            C[row, 1] = s
-            C[row, 2] = kf + Tf * c if i == 1 else kf - Tf * c
+        if front:  # a rear wheel's gradient is constant (build_constant_entries)
+            C[row, 0], C[row, 1], C[row, 2] = heading_speed_gradient(c, s, kf, i, Tf, Tr)
         vc = heading_speed(X[0], X[1], X[2], c, s, i, Lf, Tf, Tr)
         vbar = max(abs(vc), vmin)
         Fz = prm[_Fzf] if front else prm[_Fzr]

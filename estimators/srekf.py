@@ -12,7 +12,7 @@ from .linalg import carve, chunks_for, step_one, workspace_size
 from .base import INPUT_NAMES, BatchEstimator, shape_error
 from .model import N_MEAS, N_STATE, build_constant_entries, build_step_entries, constrain
 from .params import IDX, EstimatorParams
-from .kinematics import heading_speed, slip_ratio
+from .kinematics import heading_speed, heading_speed_gradient, slip_ratio
 
 _Lf, _Lr, _Tf, _Tr, _Rw = IDX["Lf"], IDX["Lr"], IDX["Tf"], IDX["Tr"], IDX["Rw"]
 _vmin, _sw = IDX["slip_v_min"], IDX["sigma_omega"]
@@ -105,12 +105,11 @@ def _report(v0, w, x, S, Y, steer, prm, innovation, nis, res, scratch):
     for l in range(w):  # calls of the math library: a loop of their own (not vectorised)
         c[l] = np.cos(st[l])
         s[l] = np.sin(st[l])
-    for i in range(4):  # gradients: fl (c, s, kf - Tf c), fr (c, s, kf + Tf c), rl (1, 0, -Tr), rr (1, 0, Tr)
+    for i in range(4):
         lam, std = vectors[outputs.SLIP, v0:v0 + w, i], vectors[outputs.SLIP + outputs.STD_V, v0:v0 + w, i]
         for l in range(w):
-            g[0, l] = c[l] if i < 2 else 1.0
-            g[1, l] = s[l] if i < 2 else 0.0
-            g[2, l] = Lf * s[l] + (Tf if i == 1 else -Tf) * c[l] if i < 2 else (Tr if i == 3 else -Tr)
+            kf = Lf * s[l] if i < 2 else 0.0  # a rear wheel's gradient does not use it
+            g[0, l], g[1, l], g[2, l] = heading_speed_gradient(c[l], s[l], kf, i, Tf, Tr)
         for l in range(w):
             vc = heading_speed(x[0, l], x[1, l], x[2, l], c[l], s[l], i, Lf, Tf, Tr)
             lam[l], dvc[l], drw[l] = slip_ratio(vc, Rw * ym[l, 3 + i], vmin)
