@@ -212,6 +212,19 @@ def long_stop_errors(estimator: str, seed: int = 0) -> dict[str, float]:
     return {"duration [s]": len(e) * 0.01, "max abs vx error [m/s]": float(np.abs(e).max()), "final vx error [m/s]": float(e[-1])}
 
 
+def observability_rows() -> list[list[str]]:
+    """Rows of the observability table: each variant straight and in a turn
+    (:func:`estimators.trajectory_observability`)."""
+    from estimators import trajectory_observability
+
+    rows = []
+    for variant in ("observable", "paper"):
+        for steer, r0 in ((0.0, 0.0), (0.05, 0.15)):
+            o = trajectory_observability(variant, steer, r0)
+            rows.append([variant, f"{steer:g}", f"{r0:g}", str(o["rank"]), ", ".join(o["unmeasured"]) or "none"])
+    return rows
+
+
 def _markdown(header: list[str], rows: list[list[str]]) -> list[str]:
     return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in rows]
 
@@ -235,6 +248,9 @@ def run_report(out_dir: Path | None = None, tire: str = "sti", seeds: int = 3) -
     cols = list(stops["srekf"])
     lines += ["", "## Velocity observability: long stop on snow with ABS-like torque", ""]
     lines += _markdown(["estimator", *cols], [[name, *(f"{row[c]:.3g}" for c in cols)] for name, row in stops.items()])
+    lines += ["", "## Observability: rank of the estimator's model along its estimates (30 steps, 20 m/s, braking)", ""]
+    lines += _markdown(["variant", "steer [rad]", "initial yaw rate [rad/s]", "rank (of 13)", "states no measurement sees"],
+                       observability_rows())  # fmt: skip
     counted = flops.table()
     lines += ["", "## Counted flops per estimator step (paper: 38,569; Ray's EKF: 134,000)", "", flops.markdown(counted)]
     lines += ["", "## Estimator timing (medians of 3 blocks; `abs-env bench estimator` for 7)", "",

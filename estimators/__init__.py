@@ -9,6 +9,7 @@ from .linalg import sqrt_step
 from .model import STATE_NAMES, linear_model, observability_matrix
 from .params import EstimatorParams
 from .simulate import simulate_model
+from .observability import trajectory_observability
 from .kinematics import slip
 from .srekf import SquareRootEKF
 
@@ -24,4 +25,5 @@ __all__ = [
     "simulate_model",
     "slip",
     "sqrt_step",
+    "trajectory_observability",
 ]

@@ -28,6 +28,7 @@ def test_paper_report_writes_its_files(tmp_path, capsys):
     main(["paper", "--seeds", "1", "--out", str(tmp_path)])
     out = capsys.readouterr().out
     assert "vx RMSE" in out and "38,569" in out
+    assert "| paper | 0 | 0 | 11 | vx, vy |" in out and "| observable | 0.05 | 0.15 | 13 | none |" in out
     for name in ("summary.md", "paper_plant.png", "paper_estimates.png"):
         assert (tmp_path / name).stat().st_size > 1000
 
@@ -40,3 +41,13 @@ def test_bench_prints_the_machine_speed_beside_its_table(monkeypatch, capsys):
     monkeypatch.setattr(bench, "python_loop_s", lambda: 1.25)
     main(["bench", "plant", "--repeats", "1"])
     assert "10^7 integer additions took 1.25 s before the benchmark and 1.25 s after" in capsys.readouterr().out
+
+
+def test_estimator_bench_prints_the_counted_flops_against_the_paper(monkeypatch, capsys):
+    from estimators import bench as estimator_bench
+
+    monkeypatch.setattr(estimator_bench, "run", lambda repeats: [])  # the timing table is tested elsewhere
+    main(["bench", "estimator", "--repeats", "1"])
+    out = capsys.readouterr().out
+    assert "| sqrt_step literal, paper measurements (n=13, p=7, q=13) | 18,848 |" in out and "| 38,569 |" in out
+    assert "| 25,000 |" in out

@@ -6,8 +6,9 @@ from scipy import stats
 
 import estimators as E
 from estimators.base import STD0_MOTION
+from estimators.observability import OPERATING_POINT
 
-PRIOR_MEAN = np.array([20.0, 0.0, 0.0, 60.6, 60.6, 60.6, 60.6, 1500, 1500, 1000, 1000, 0.0, 0.0])
+PRIOR_MEAN = OPERATING_POINT  # the operating point of the observability check, also the prior of the others
 
 
 def prior(est, N, mean=PRIOR_MEAN):
@@ -88,37 +89,22 @@ def test_factor_invariants_at_every_step():
                 assert np.all(np.isfinite(S))
 
 
-def trajectory_rank(variant, steer, r0):
-    """Numerical rank of the stacked observability matrix over 30 steps, and its scaled singular values.
-
-    Columns are scaled by the prior std (a unit change of every state is then equally
-    "large"); the rank tolerance is numpy's ``σ_max · max(shape) · eps``, the round-off level
-    of the SVD: anything above it is information, not noise.
-    """
-    est = E.SquareRootEKF(variant=variant)
-    mean, std0 = prior(est, 1)
-    est.reset(vx0=20.0, r0=r0, omega0=PRIOR_MEAN[3:7], Fx0=PRIOR_MEAN[7:11])
-    Tb, d = np.full((1, 4), 500.0), np.array([steer])
-    _, Y = E.simulate_model(mean, std0 * 0.01, 30, Tb, d, seed=2)
-    As, Cs = [], []
-    for k in range(30):
-        A, _, _, C, _, _ = E.linear_model(est.x, Tb, Y[k], d, variant=variant)
-        est.step(Tb, Y[k], d)
-        As.append(A[0])
-        Cs.append(C[0])
-    O = E.observability_matrix(np.array(As[1:]), np.array(Cs[:-1])) * std0[0]
-    return np.linalg.matrix_rank(O), np.linalg.svd(O, compute_uv=False), O
-
-
 @pytest.mark.parametrize("steer,r0", [(0.0, 0.0), (0.05, 0.15)])
 def test_observability_rank(steer, r0):
     """Test 6: paper 11 of 13 with null space {e_vx, e_vy}; observable 13 of 13."""
-    rank, sv, O = trajectory_rank("paper", steer, r0)
-    assert rank == 11
-    assert np.all(O[:, :2] == 0)  # nothing measured depends on vx, vy: the null space is exactly e_vx, e_vy
-    rank, sv, _ = trajectory_rank("observable", steer, r0)
-    assert rank == 13
+    paper = E.trajectory_observability("paper", steer, r0)
+    assert paper["rank"] == 11
+    assert paper["unmeasured"] == ["vx", "vy"]  # nothing measured depends on vx, vy: the null space is e_vx, e_vy
+    assert np.all(paper["matrix"][:, :2] == 0) and np.all(np.any(paper["matrix"][:, 2:], axis=0))
+    observable = E.trajectory_observability("observable", steer, r0)
+    assert observable["rank"] == 13 and observable["unmeasured"] == []
+    sv, O = observable["singular_values"], observable["matrix"]
     assert sv[-1] / sv[0] > 1e6 * np.finfo(float).eps * max(O.shape)
+
+
+def test_trajectory_observability_rejects_too_few_steps():
+    with pytest.raises(ValueError, match="steps must be an integer >= 2"):
+        E.trajectory_observability("paper", steps=1)
 
 
 def test_velocity_link_bounds_the_speed_error_when_rolling():
