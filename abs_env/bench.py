@@ -159,11 +159,14 @@ def main(argv: list[str] | None = None) -> None:
         print(format_plant(bench_plant(repeats=args.repeats)))
     elif args.target == "estimator":
         from estimators import bench as estimator_bench
+        from estimators import flops
 
         print(estimator_bench.markdown(estimator_bench.run(repeats=args.repeats)))
         if args.split:
             print()
             print(estimator_bench.split_markdown(estimator_bench.split()))
+        print("\nCounted flops per step (the paper's literal form: 38,569; the structured form's target: 25,000):\n")
+        print(flops.markdown(flops.table()))
     elif args.target == "env":
         print(format_env(bench_env(repeats=args.repeats)))
     elif args.target == "rl":

@@ -244,8 +244,9 @@ def table(params: EstimatorParams | None = None) -> list[dict]:
         c = count_srekf_step(variant, params)
         rows.append({"estimator": f"SquareRootEKF.step {variant} (build + filter + outputs)", **c, "reference": None})
     for name, f in (("filterpy EKF (formula)", filterpy_ekf_flops), ("filterpy UKF (formula)", filterpy_ukf_flops)):
-        rows.append({"estimator": name, "add": None, "mul": None, "div": None, "sqrt": None, "trig": None,
-                     "total": f(), "reference": None})  # fmt: skip
+        for variant, p in model.VARIANTS.items():
+            rows.append({"estimator": f"{name}, {variant} measurements (p={p})", "add": None, "mul": None,
+                         "div": None, "sqrt": None, "trig": None, "total": f(p=p), "reference": None})  # fmt: skip
     return rows
 
 

@@ -225,7 +225,8 @@ def test_flop_counts():
     assert structured["total"] <= flops.STRUCTURED_TARGET
     assert structured["sqrt"] == 26 and literal["sqrt"] == 33  # one per reflector: 13 + 13 and 20 + 13
     table = flops.markdown(flops.table())
-    assert "38,569" in table and table.count("\n") == 7
+    assert "38,569" in table and table.count("\n") == 9
+    assert "filterpy EKF (formula), observable measurements (p=13) |  |  |  |  |  | 47,879 |" in table
 
 
 def test_flop_counter_runs_the_compiled_code_path():
