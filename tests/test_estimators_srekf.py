@@ -36,6 +36,15 @@ def chi2_band(dof, count):
     return stats.chi2.ppf([0.025, 0.975], dof * count) / count
 
 
+def effective_count(series, lags):
+    """Number of independent samples whose mean varies as much as the mean of ``series``:
+    ``len / (1 + 2 Σ ρ_k)``, the autocorrelation ``ρ`` summed over ``k = 1..lags``."""
+    a = series - series.mean()
+    f = np.fft.rfft(a, 2 * len(a))  # zero-padded: the linear, not circular, autocorrelation
+    ac = np.fft.irfft(f * np.conj(f))[: lags + 1]
+    return len(a) / (1 + 2 * np.sum(ac[1:] / ac[0]))
+
+
 def test_consistency_on_own_model():
     """Test 5 (paper variant: the data model is exactly the filter's, up to r* = r̂ in A).
 
@@ -137,7 +146,10 @@ def test_float32_soak_matches_float64():
     Checks: valid factors at every
     step; float32 estimates within 0.5σ of float64 at every step (float32 round-off
     ~ 1e-7 relative, amplified by cond(S) ~ 3e4, stays ~1e-3 of σ); NEES time average inside
-    the band of a single χ²(13) sample, conservative for a time average (every 10th step).
+    the 95 % band of the mean of as many independent χ²(13) samples as the run's effective
+    count (:func:`effective_count`, over 5,000 lags = 50 s, 100 force time constants: the NEES
+    series stays correlated for thousands of steps, and its effective count falls from 1,300
+    at 500 lags to 280 at 5,000; fewer samples give a wider band).
     """
     K = 100_000
     rng = np.random.default_rng(8)
@@ -156,20 +168,20 @@ def test_float32_soak_matches_float64():
     for dtype in (np.float64, np.float32):
         A_, Bw_, C_, Dv_ = (np.asarray(a, dtype) for a in (A, Bw, C, Dv))
         x, S = x0.astype(dtype), S0.astype(dtype)
-        xs, sds, nees = np.empty((K, 13)), np.empty((K, 13)), np.empty(K // 10)
+        xs, sds, nees = np.empty((K, 13)), np.empty((K, 13)), np.empty(K)
         for k in range(K):
             x, S, _ = E.sqrt_step(x, S, A_, B[k].astype(dtype), Bw_, C_, Dv_, Y[k].astype(dtype))
             assert np.all(np.diag(S) > 0) and np.all(np.isfinite(S)) and not np.any(np.tril(S, -1))
             S64 = S.astype(np.float64)
             xs[k], sds[k] = x, np.sqrt(np.sum(S64 * S64, axis=1))
-            if k % 10 == 0:
-                z = np.linalg.solve(S64, X[k] - xs[k])
-                nees[k // 10] = z @ z
+            z = np.linalg.solve(S64, X[k] - xs[k])
+            nees[k] = z @ z
         runs[dtype] = (xs, sds, nees)
     (x64, sd64, nees64), (x32, _, nees32) = runs[np.float64], runs[np.float32]
     assert np.max(np.abs(x32 - x64) / sd64) < 0.5
-    lo, hi = chi2_band(13, 1)
-    assert lo < nees64.mean() < hi and lo < nees32.mean() < hi
+    for nees in (nees64, nees32):
+        lo, hi = chi2_band(13, effective_count(nees, 5000))
+        assert lo < nees.mean() < hi, (nees.mean(), lo, hi)
 
 
 def test_output_keys_shapes_and_signs():
