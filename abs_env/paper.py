@@ -244,13 +244,13 @@ def run_report(out_dir: Path | None = None, tire: str = "sti", seeds: int = 3) -
     cols = list(next(iter(table.values())))
     lines += ["", f"## Estimator accuracy against the plant's truth (mean of {seeds} noise seeds)", ""]
     lines += _markdown(["estimator", *cols], [[name, *(f"{row[c]:.3g}" for c in cols)] for name, row in table.items()])
+    lines += ["", "## Observability: rank of the estimator's model along its estimates (30 steps, 20 m/s, braking)", ""]
+    lines += _markdown(["variant", "steer [rad]", "initial yaw rate [rad/s]", "rank (of 13)", "states no measurement sees"],
+                       observability_rows())  # fmt: skip
     stops = {name: long_stop_errors(name) for name in ("srekf", "srekf_paper")}
     cols = list(stops["srekf"])
     lines += ["", "## Velocity observability: long stop on snow with ABS-like torque", ""]
     lines += _markdown(["estimator", *cols], [[name, *(f"{row[c]:.3g}" for c in cols)] for name, row in stops.items()])
-    lines += ["", "## Observability: rank of the estimator's model along its estimates (30 steps, 20 m/s, braking)", ""]
-    lines += _markdown(["variant", "steer [rad]", "initial yaw rate [rad/s]", "rank (of 13)", "states no measurement sees"],
-                       observability_rows())  # fmt: skip
     counted = flops.table()
     lines += ["", "## Counted flops per estimator step (paper: 38,569; Ray's EKF: 134,000)", "", flops.markdown(counted)]
     lines += ["", "## Estimator timing (medians of 3 blocks; `abs-env bench estimator` for 7)", "",
