@@ -187,8 +187,16 @@ def _abs_like_torque(t: float) -> np.ndarray:
     return np.array([260.0, 260.0, 150.0, 150.0]) * level
 
 
+def long_stop_scenario():
+    """A ~17 s stop from 90 km/h on snow under the scripted ABS-like torque (a ``Scenario``)."""
+    from abs_env.scenarios import Scenario
+
+    return Scenario("abs_like_stop", "90 km/h on snow, scripted ABS-like brake torque", 25.0, "snow",
+                    duration=25.0, brake=_abs_like_torque, passthrough=True)
+
+
 def long_stop_errors(estimator: str, seed: int = 0) -> dict[str, float]:
-    """A ~17 s stop from 90 km/h on snow under the scripted ABS-like torque: vx error of `estimator`.
+    """The vx error of `estimator` over :func:`long_stop_scenario`.
 
     No wheel rolls freely for long, so vx must come from the model and the velocity link:
     this separates the observable variant (bounded error) from the paper's (dead reckoning).
@@ -196,11 +204,8 @@ def long_stop_errors(estimator: str, seed: int = 0) -> dict[str, float]:
     import gymnasium as gym
 
     import abs_env
-    from abs_env.scenarios import Scenario
 
-    scenario = Scenario("abs_like_stop", "90 km/h on snow, scripted ABS-like brake torque", 25.0, "snow",
-                        duration=25.0, brake=_abs_like_torque, passthrough=True)
-    env = gym.make(abs_env.ENV_ID, scenario=scenario, estimator=estimator)
+    env = gym.make(abs_env.ENV_ID, scenario=long_stop_scenario(), estimator=estimator)
     env.reset(seed=seed)
     errors = []
     while True:

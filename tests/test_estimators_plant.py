@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import abs_env
+import estimators as E
 from abs_env import paper
 
 
@@ -42,3 +43,37 @@ def test_accuracy_on_the_paper_manoeuvre():
     # Fx within 8 % of its peak on every wheel, the rear wheels locked from 1.7 to 2.0 s
     for w in ("fl", "fr", "rl", "rr"):
         assert mean[f"Fx {w} [% of peak]"] <= 8.0, w
+
+
+@pytest.mark.parametrize("scenario", ["paper", "long stop"])
+def test_float32_estimator_follows_float64_on_the_plant(scenario):
+    """Test 4 end to end: a float32 SquareRootEKF fed the measurements of the float64 one in the
+    environment (the paper manoeuvre, its rear wheels locked for 0.3 s; the 17 s ABS-like stop on
+    snow) keeps valid factors and stays within 1e-2 of the float64 std of every state at every
+    step. Bound: float32 round-off (6e-8 relative) times the largest state-to-std ratio (≈ 500,
+    vx) over a filter memory of some 50 steps (τ / T) gives ≈ 5e-4 σ; both runs measure ≈ 6e-4."""
+    env = gym.make(abs_env.ENV_ID, scenario="paper" if scenario == "paper" else paper.long_stop_scenario(),
+                   estimator="srekf")
+    env.reset(seed=0)
+    est = env.unwrapped.core.estimator.estimator
+    x, S = est.x[0], est.S[0]
+    twin = E.SquareRootEKF(variant=est.variant, dtype=np.float32)
+    twin.reset(vx0=x[0], vy0=x[1], r0=x[2], omega0=x[3:7], Fx0=x[7:11], Fyf0=x[11], Fyr0=x[12], std0=np.diag(S))
+    step64, worst = est.step, []
+
+    def both(brake_torque, y, steer):
+        results = step64(brake_torque, y, steer)
+        twin.step(brake_torque, y, steer)
+        S32 = twin.S[0]
+        assert S32.dtype == np.float32 and np.all(np.isfinite(S32))
+        assert np.all(np.diag(S32) > 0) and not np.any(np.tril(S32, -1))
+        worst.append(np.max(np.abs(twin.x[0] - est.x[0]) / np.sqrt(np.diag(est.P[0]))))
+        return results
+
+    est.step = both
+    while True:
+        *_, terminated, truncated, _ = env.step(np.zeros(4, dtype=np.float32))
+        if terminated or truncated:
+            break
+    assert len(worst) >= (300 if scenario == "paper" else 1500)
+    assert max(worst) < 1e-2
