@@ -3,9 +3,8 @@
 The stacked observability matrix ``[C_1; C_2 A_1; C_3 A_2 A_1; …]`` of the model linearised
 along the estimator's own estimates, on data of its own model (:func:`estimators.simulate_model`)
 about a braking operating point (:data:`OPERATING_POINT`, 500 N m of brake torque per wheel, a
-held steer). Its numerical rank says how many of the 13 states the
-measurements determine: 11 for ``variant="paper"`` (nothing measured depends on vx or vy), 13
-for ``"observable"``.
+held steer). Its numerical rank says how many of the 13 states the measurements determine: 11
+for ``variant="paper"`` (nothing measured depends on vx or vy), 13 for ``"observable"``.
 """
 
 from __future__ import annotations
@@ -29,9 +28,9 @@ def trajectory_observability(variant: str, steer: float = 0.0, r0: float = 0.0, 
     """Rank of the observability matrix over ``steps`` periods of the model along its estimates.
 
     The truth starts within about 1 % of the prior std of :data:`OPERATING_POINT`, the estimate
-    at it with yaw rate ``r0`` [rad/s]; the steer ``steer`` [rad] is held. Each column is scaled by its state's
-    prior std, so that a unit change of every state is equally "large"; the rank tolerance is
-    numpy's ``σ_max · max(shape) · eps``, the round-off level of the SVD.
+    at it with yaw rate ``r0`` [rad/s]; the steer ``steer`` [rad] is held. Each column is scaled
+    by its state's prior std, so that a unit change of every state is equally "large"; the rank
+    tolerance is numpy's ``σ_max · max(shape) · eps``, the round-off level of the SVD.
 
     Returns:
         dict with ``rank`` (of 13), ``singular_values`` (descending), ``matrix`` (the scaled

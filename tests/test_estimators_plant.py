@@ -51,7 +51,7 @@ def test_float32_estimator_follows_float64_on_the_plant(scenario):
     environment (the paper manoeuvre, its rear wheels locked for 0.3 s; the 17 s ABS-like stop on
     snow) keeps valid factors and stays within 1e-2 of the float64 std of every state at every
     step. Bound: float32 round-off (6e-8 relative) times the largest state-to-std ratio (≈ 500,
-    vx) over a filter memory of some 50 steps (τ / T) gives ≈ 5e-4 σ; both runs measure ≈ 6e-4."""
+    vx) over a filter memory of some 50 steps (τ / T) gives ≈ 5e-4 σ, a twentieth of it."""
     env = gym.make(abs_env.ENV_ID, scenario="paper" if scenario == "paper" else paper.long_stop_scenario(),
                    estimator="srekf")
     env.reset(seed=0)
@@ -76,4 +76,4 @@ def test_float32_estimator_follows_float64_on_the_plant(scenario):
         if terminated or truncated:
             break
     assert len(worst) >= (300 if scenario == "paper" else 1500)
-    assert max(worst) < 1e-2
+    assert max(worst) < 1e-2, max(worst)

@@ -148,8 +148,8 @@ def test_float32_soak_matches_float64():
     ~ 1e-7 relative, amplified by cond(S) ~ 3e4, stays ~1e-3 of σ); NEES time average inside
     the 95 % band of the mean of as many independent χ²(13) samples as the run's effective
     count (:func:`effective_count`, over 5,000 lags = 50 s, 100 force time constants: the NEES
-    series stays correlated for thousands of steps, and its effective count falls from 1,300
-    at 500 lags to 280 at 5,000; fewer samples give a wider band).
+    series stays correlated for thousands of steps, so the count keeps falling as lags are
+    added, and a smaller count gives a wider band).
     """
     K = 100_000
     rng = np.random.default_rng(8)
