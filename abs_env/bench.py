@@ -165,7 +165,8 @@ def main(argv: list[str] | None = None) -> None:
         if args.split:
             print()
             print(estimator_bench.split_markdown(estimator_bench.split()))
-        print("\nCounted flops per step (the paper's literal form: 38,569; the structured form's target: 25,000):\n")
+        print(f"\nCounted flops per step (the paper's literal form: {flops.PAPER_FLOPS:,}; the structured form's "
+              f"target: {flops.STRUCTURED_TARGET:,}):\n")
         print(flops.markdown(flops.table()))
     elif args.target == "env":
         print(format_env(bench_env(repeats=args.repeats)))

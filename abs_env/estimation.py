@@ -10,7 +10,6 @@ from __future__ import annotations
 import numpy as np
 
 import estimators
-from estimators.base import STD0_MOTION
 from estimators import slip
 
 ESTIMATORS = {
@@ -55,7 +54,7 @@ class EstimatorStage:
         c["Fx"][indices], c["Fyf"][indices], c["Fyr"][indices], c["nis"][indices] = 0.0, 0.0, 0.0, 0.0
         p = self.estimator.params
         c["slip"][indices] = slip(vx0, 0.0, 0.0, omega0, np.zeros(len(indices)), p)
-        std = np.concatenate([STD0_MOTION, self.estimator.force_std])  # the estimators' default prior
+        std = self.estimator.default_std0
         for key, value in (("vx", std[0]), ("vy", std[1]), ("r", std[2]), ("omega", std[3:7]), ("Fx", std[7:11]),
                            ("Fyf", std[11]), ("Fyr", std[12])):
             c["std"][key][indices] = value

@@ -56,6 +56,12 @@ class BatchEstimator:
         self._out_shapes = outputs.shapes(self.num_vehicles, self.n_meas)
 
     @property
+    def default_std0(self) -> np.ndarray:
+        """(13,) default initial standard deviations of :meth:`reset`: :data:`STD0_MOTION`, then
+        the stationary force stds (:attr:`force_std`)."""
+        return np.concatenate([STD0_MOTION, self.force_std])
+
+    @property
     def force_std(self) -> np.ndarray:
         """Stationary std of the six friction forces [N] (Fx fl..rr, Fyf, Fyr)."""
         out = np.empty(6)
@@ -99,7 +105,7 @@ class BatchEstimator:
         X[:, 7:11] = field("Fx0", Fx0, (4,))
         X[:, 11] = field("Fyf0", Fyf0, ())
         X[:, 12] = field("Fyr0", Fyr0, ())
-        std = field("std0", np.concatenate([STD0_MOTION, self.force_std]) if std0 is None else std0, (N_STATE,))
+        std = field("std0", self.default_std0 if std0 is None else std0, (N_STATE,))
         if np.any(std <= 0.0):
             raise ValueError("std0 must be positive")
         self._set_prior(X, np.array(std), idx)

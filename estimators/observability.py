@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import STD0_MOTION
 from .model import STATE_NAMES, linear_model, observability_matrix
 from .simulate import simulate_model
 from .srekf import SquareRootEKF
@@ -40,7 +39,7 @@ def trajectory_observability(variant: str, steer: float = 0.0, r0: float = 0.0, 
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 2:
         raise ValueError(f"steps must be an integer >= 2, got {steps!r}")
     est = SquareRootEKF(variant=variant)
-    std0 = np.concatenate([STD0_MOTION, est.force_std])
+    std0 = est.default_std0
     x0 = OPERATING_POINT
     est.reset(vx0=x0[0], r0=r0, omega0=x0[3:7], Fx0=x0[7:11])
     Tb, d = np.full((1, 4), BRAKE_TORQUE), np.array([float(steer)])
