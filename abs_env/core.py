@@ -17,7 +17,7 @@ import numpy as np
 from abs_env import core_kernels as K
 from abs_env import observation as O
 from abs_env.estimation import ESTIMATORS, make_estimator
-from abs_env.metrics import STOP_SPEED, ideal_distance
+from abs_env import metrics as M
 from abs_env.scenarios import FULL, BrakeDemand, RandomScenario, Scenario, SteerProfile, get_scenario
 from abs_env.sensors import AX, BRAKE, NC, OMEGA, STEER, SensorConfig, SensorFaults, Sensors
 from abs_env.tires import TIRE_MODELS
@@ -34,7 +34,7 @@ VALVE_RATES = np.array([-30000.0, 0.0, 15000.0])  # N m/s of command change for 
 TRUE_KEYS = ("t", "x", "y", "psi", "vx", "vy", "r", "ax", "ay", "omega", "slip", "slip_angle", "Fx", "Fy", "Fz",
              "brake_torque", "distance", "mu")
 METRIC_KEYS = ("stopped", "stopping_distance", "ideal_distance", "efficiency", "slip_rmse", "lock_time", "max_yaw_rate_error",
-               "lateral_deviation", "heading_change", "vx_rmse", "vy_rmse", "r_rmse", "slip_est_rmse", "Fx_rmse",
+               "lateral_deviation", "heading_change", "max_sideslip", "unstable", "vx_rmse", "vy_rmse", "r_rmse", "slip_est_rmse", "Fx_rmse",
                "Fyf_rmse", "Fyr_rmse", "duration", "initial_speed", "nis_mean", "nees_mean")
 EST_ERROR_KEYS = ("vx_rmse", "vy_rmse", "r_rmse", "slip_est_rmse", "Fx_rmse", "Fyf_rmse", "Fyr_rmse")
 Y_CHANNELS = slice(AX, OMEGA + 4)  # the estimator's y = [ax, ay, r, ω×4] = sensor channels 0-6 (a view)
@@ -229,7 +229,8 @@ class ABSCore:
                 self.car.set_state(state[None, :], indices=[i])
                 self._steer_hold[i] = hold
                 acc[i, K.A_RADIUS] = s.turn_radius
-            acc[i, K.A_IDEAL] = ideal_distance(s.friction_map, self.car.tire, params[j], s.speed, s.heading)
+            acc[i, K.A_IDEAL] = M.ideal_distance(s, self.car.tire, params[j])
+            acc[i, K.A_LANE] = M.lane_limit(s)
             rows = s.friction_map.to_array()
             if len(rows) > self._rule_peak_slip.shape[1]:
                 self._rule_peak_slip = np.pad(self._rule_peak_slip, ((0, 0), (0, len(rows) - self._rule_peak_slip.shape[1])))
@@ -275,7 +276,7 @@ class ABSCore:
             self._acc, self._reward, self._terminated, self._truncated, self._steps, self._max_steps,
             self._prev_dist, self._prev_speed, self._normalised, self._action, self._demand, self._steer,
             w.distance, w.lock, w.yaw, w.jerk, self.control_dt, p.wheelbase, self._understeer, GRAVITY,
-            LOCK_SLIP, LOCK_SPEED, STOP_SPEED, self.estimator.has_covariance, self._rule_peak_slip, truth["rule"],
+            LOCK_SLIP, LOCK_SPEED, M.STOP_SPEED, M.SIDESLIP_SPEED, self.estimator.has_covariance, self._rule_peak_slip, truth["rule"],
             truth["vx"], truth["vy"], truth["r"], truth["slip"], truth["Fx"], truth["Fy"], truth["distance"],
             truth["x"], truth["y"], truth["psi"], e["vx"], e["vy"], e["r"], e["slip"], e["Fx"], e["Fyf"], e["Fyr"],
             e["nis"], std["vx"], std["vy"], std["r"], std["Fx"],
@@ -311,6 +312,8 @@ class ABSCore:
             "max_yaw_rate_error": a[:, K.A_YAW].copy(),
             "lateral_deviation": a[:, K.A_LATERAL].copy(),
             "heading_change": np.abs(np.angle(np.exp(1j * (self.truth["psi"] - a[:, K.A_HEADING0])))),
+            "max_sideslip": a[:, K.A_SIDESLIP].copy(),
+            "unstable": M.unstable(a[:, K.A_LOCK], a[:, K.A_SIDESLIP], a[:, K.A_LATERAL], a[:, K.A_LANE]).astype(float),
             **{name: rms[:, j] for j, name in enumerate(EST_ERROR_KEYS)},
             "duration": self._steps * self.control_dt,
             "initial_speed": a[:, K.A_SPEED0].copy(),

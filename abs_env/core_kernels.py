@@ -14,7 +14,8 @@ from abs_env import observation as O
 A_ONSET, A_STOP, A_IDEAL, A_SPEED0, A_HEADING0, A_RADIUS = 0, 1, 2, 3, 4, 5
 A_SLIP_SQ, A_SLIP_N, A_LOCK, A_YAW, A_LATERAL, A_EST_N, A_NIS, A_NEES = 6, 7, 8, 9, 10, 11, 12, 13
 A_EST_SQ = 14  # 14..20: vx, vy, r, slip, Fx, Fyf, Fyr squared errors
-NA = 21
+A_SIDESLIP, A_LANE = 21, 22  # largest body sideslip (rad); lane limit of the run (m, inf on a circle)
+NA = 23
 
 MODE_ESTIMATED, MODE_MEASURED, MODE_TRUE = 0, 1, 2
 _OBS_SCALE = O.SCALE_VECTOR
@@ -111,7 +112,7 @@ def observe(mode, first, rows, obs, wheel_prev, ws, dt, rw, iw,
 @njit(cache=True)
 def reward_and_bookkeeping(acc, reward, terminated, truncated, steps, max_steps, prev_dist, prev_speed, action, prev_action,
                            demand, steer, w_dist, w_lock, w_yaw, w_jerk, dt, wheelbase, understeer, g,
-                           lock_slip, lock_speed, stop_speed, has_cov, peak_slip, rule,
+                           lock_slip, lock_speed, stop_speed, sideslip_speed, has_cov, peak_slip, rule,
                            t_vx, t_vy, t_r, t_slip, t_fx, t_fy, t_dist, t_x, t_y, t_psi,
                            e_vx, e_vy, e_r, e_slip, e_fx, e_fyf, e_fyr, e_nis, s_vx, s_vy, s_r, s_fx):
     """Reward from truth, episode accumulators, termination (stop) and truncation (duration)."""
@@ -151,6 +152,8 @@ def reward_and_bookkeeping(acc, reward, terminated, truncated, steps, max_steps,
         if locked > 0:
             a[A_LOCK] += dt
         a[A_YAW] = max(a[A_YAW], yaw_err)
+        if speed > sideslip_speed:  # atan2: a car sliding backwards has a sideslip beyond pi/2
+            a[A_SIDESLIP] = max(a[A_SIDESLIP], math.atan2(abs(t_vy[n]), vx))
         a[A_LATERAL] = max(a[A_LATERAL], _path_offset(t_x[n], t_y[n], a[A_HEADING0], a[A_RADIUS]))
         ds = 0.0
         dfx = 0.0

@@ -166,7 +166,11 @@ def test_locked_wheel_stop_metrics():
     assert m["stopped"] == 1.0
     assert m["stopping_distance"] == pytest.approx(v0**2 / (2 * mu_slide * GRAVITY), rel=0.03)
     mu_peak = core.car.tire.peak(core.base_params.static_wheel_loads.mean(), SURFACES["dry_asphalt"], 0)[1]
-    assert m["ideal_distance"] == pytest.approx((v0**2 - 0.1**2) / (2 * mu_peak * GRAVITY), rel=1e-3)
+    # the ideal (SPEC §8) decelerates at most at mu_peak g plus drag, and loses at most the 0.15 s ramp
+    p = core.base_params
+    drag = 0.5 * p.air_density * p.drag_coefficient * p.frontal_area * v0**2 / p.mass
+    friction_stop = (v0**2 - 0.1**2) / (2 * mu_peak * GRAVITY)
+    assert (v0**2 - 0.1**2) / (2 * (mu_peak * GRAVITY + drag)) < m["ideal_distance"] < friction_stop + v0 * 0.15
     assert m["efficiency"] == pytest.approx(m["ideal_distance"] / m["stopping_distance"])
     assert m["lock_time"] > 1.0
 
