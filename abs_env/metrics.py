@@ -7,7 +7,7 @@ import math
 import numpy as np
 from numba import njit
 
-from abs_env.road import RULE_RECT, RULE_Y_LT, FrictionMap, rule_under
+from abs_env.road import RULE_RECT, RULE_Y_LT, rule_under
 from abs_env.scenarios import FULL, BrakeDemand, Scenario
 from abs_env.tires import TireModel
 from abs_env.vehicle.params import GRAVITY, VehicleParams
