@@ -150,7 +150,7 @@ def _ideal_distance(rules, count, peaks, loads, offsets, heading, radius, times,
     return s
 
 
-def ideal_distance(scenario: Scenario, tire: TireModel, params: VehicleParams) -> float:
+def ideal_distance(scenario: Scenario, tire: TireModel, params: VehicleParams, delay: float = 0.0) -> float:
     """SPEC §8: the stop (m) of a perfect ABS under the scenario's driver, from brake onset at t = 0.
 
     A point mass of the car's mass (``params``, payload included) starts at the scenario's speed
@@ -160,13 +160,21 @@ def ideal_distance(scenario: Scenario, tire: TireModel, params: VehicleParams) -
     of the surface under the wheel); on a circle of radius R the tyres' sum is at most
     m sqrt((mu_bar g)² - (v²/R)²); the plant's aerodynamic drag acts as in the plant. Marched in
     IDEAL_DT steps down to STOP_SPEED (or IDEAL_MAX_TIME).
+
+    delay (s, >= 0): the demand reaches the wheels this much later (0 for the metric). With the
+    brake's time constant plus half a control period it bounds what the environment's actuation
+    allows: a first-order lag follows a ramp ``brake_time_constant`` late, and the demand is held
+    over each control step, on average half a step late.
     """
+    if not (isinstance(delay, (int, float)) and 0.0 <= delay <= 10.0):
+        raise ValueError(f"delay must be a number of seconds in [0, 10], got {delay!r}")
     road = scenario.friction_map
     rules = road.to_array()
     loads = params.static_wheel_loads
     peaks = np.array([tire.peak(float(loads.mean()), row[6], int(row[5]))[1] for row in rules])
     offsets = np.stack([params.corner_x, params.corner_y], axis=1)
     times, torques = demand_breakpoints(scenario, params.brake_max)
+    times = times + delay
     radius = math.inf if scenario.turn_radius is None else float(scenario.turn_radius)
     aero = 0.5 * params.air_density * params.drag_coefficient * params.frontal_area
     return float(_ideal_distance(rules, len(rules), peaks, loads, offsets, scenario.heading, radius, times, torques,

@@ -8,10 +8,18 @@ command at the driver's demand (ABS can only reduce pressure).
 Slip dynamics used for the gains (quarter car, per wheel): with ω̇ = (R Fx - Tb) / Iw and
 λ = 1 - R ω / v, dλ/dt ≈ R (Tb - R Fx) / (Iw v), so a torque change ΔTb moves the slip at
 R / (Iw v) per second: gains are scheduled with speed as Iw v / R.
+
+Every controller takes the control period ``dt`` (s, the environment's ``control_dt``, default
+0.01) as a keyword: its filters, windows and timers are set in seconds and converted with it,
+so it behaves the same in seconds at any period. Every keyword is range-checked
+(:func:`_check`); :func:`controller_parameters` lists a controller's keywords and defaults.
 """
 
 from __future__ import annotations
 
+import inspect
+import math
+import numbers
 from collections import deque
 from dataclasses import dataclass
 
@@ -23,6 +31,20 @@ from abs_env.vehicle.params import GRAVITY
 
 _P = VehicleParams.paper_sedan()
 BRAKE_MAX = _P.brake_max  # N m per wheel, the torque action's full scale
+
+
+DT_RANGE = (0.001, 0.02)  # s: the control periods the environment allows (``control_dt``)
+
+
+def _check(name: str, value, lo: float, hi: float, unit: str = "", inf_ok: bool = False) -> float:
+    """``value`` as a float if it is a real number (not a bool) in [lo, hi] (or inf where
+    ``inf_ok``); otherwise ValueError naming the parameter and its range."""
+    number = isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+    if not (number and (lo <= value <= hi or (inf_ok and value == math.inf))):
+        unit = f" {unit}" if unit else ""
+        raise ValueError(f"{name} must be a number in [{lo:g}, {hi:g}]{unit}{' or inf' if inf_ok else ''}, "
+                         f"got {value!r}")
+    return float(value)
 
 
 _TRANSFER_SIGN = np.array([-1.0, -1.0, 1.0, 1.0])  # longitudinal load transfer: front off, rear on
@@ -42,9 +64,14 @@ def _slope_weights(n: int, dt: float) -> np.ndarray:
 
 
 class Controller:
-    """Base: ``reset()``, ``act(obs_dict)`` (N m), and an SB3-style ``predict``."""
+    """Base: ``reset()``, ``act(obs_dict)`` (N m), and an SB3-style ``predict``.
+
+    A controller keeps per-vehicle state (filters, integrators, phases) unless ``stateless``:
+    ``predict`` takes one observation (or a batch of one), not a batch of vehicles.
+    """
 
     name = "controller"
+    stateless = False
 
     def reset(self) -> None:
         """Forget the episode's state (integrators, phases)."""
@@ -53,10 +80,19 @@ class Controller:
         raise NotImplementedError
 
     def predict(self, observation: np.ndarray, state=None, episode_start=None, deterministic: bool = True):
-        """SB3 policy interface: (4,) or (N, 4) torque actions in [-1, 1] and the (unused) state."""
+        """SB3 policy interface: (4,) or (1, 4) torque actions in [-1, 1] and the (unused) state.
+
+        A batch (N, obs) of more than one vehicle is a ValueError unless the controller is
+        ``stateless``: one controller's state would mix the vehicles."""
         obs = np.asarray(observation)
         if obs.ndim == 1:
             return self._action(self.act(decode_obs(obs))), state
+        if obs.ndim != 2:
+            raise ValueError(f"{self.name}: observation must be (obs,) or (N, obs), got shape {obs.shape}")
+        if len(obs) > 1 and not self.stateless:
+            raise ValueError(f"{self.name}: predict got a batch of {len(obs)} observations, but the controller keeps "
+                             "per-vehicle state (filters, integrators, phases); make one controller per "
+                             "environment, as agents.harness does")
         return np.stack([self._action(self.act(decode_obs(o))) for o in obs]), state
 
     @staticmethod
@@ -68,6 +104,10 @@ class NoABS(Controller):
     """Pass-through: the driver's demand reaches the brakes (wheels lock under hard braking)."""
 
     name = "no_abs"
+    stateless = True
+
+    def __init__(self, dt: float = 0.01) -> None:
+        self.dt = _check("dt", dt, *DT_RANGE, "s")  # accepted for the common interface, unused
 
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         return np.array(obs["demand"], dtype=float)
@@ -82,16 +122,17 @@ class YawControl:
     M = k_heading ∫e + k_rate e (N m) taken off the wheels of the side that yaws the car: the
     left wheels while the car turns left too much (M > 0), the right ones otherwise. The
     slip-controlled side keeps braking at its peak; the other side gives up what keeps the car
-    straight. k_heading: N m/rad; k_rate: N m/(rad/s); 0 and 0 switch it off.
+    straight. k_heading: N m/rad in [0, 1e6]; k_rate: N m/(rad/s) in [0, 1e6]; 0 and 0 switch it
+    off; deadband in [0, 1] rad/s; understeer in [0, 0.2] rad/g; dt: control period, s.
     """
 
     def __init__(self, k_heading: float = 50000.0, k_rate: float = 20000.0, deadband: float = 0.03,
                  understeer: float = 0.0207, dt: float = 0.01) -> None:
-        for key, value in dict(k_heading=k_heading, k_rate=k_rate, deadband=deadband, understeer=understeer).items():
-            if not (np.isfinite(value) and value >= 0):
-                raise ValueError(f"{key} must be a finite number >= 0, got {value}")
-        self.k_heading, self.k_rate, self.understeer, self.dt = float(k_heading), float(k_rate), float(understeer), dt
-        self.deadband = float(deadband)
+        self.k_heading = _check("k_heading", k_heading, 0.0, 1e6, "N m/rad")
+        self.k_rate = _check("k_rate", k_rate, 0.0, 1e6, "N m/(rad/s)")
+        self.deadband = _check("deadband", deadband, 0.0, 1.0, "rad/s")
+        self.understeer = _check("understeer", understeer, 0.0, 0.2, "rad/g")
+        self.dt = _check("dt", dt, *DT_RANGE, "s")
         self.reset()
 
     def reset(self) -> None:
@@ -133,23 +174,24 @@ class SpeedProbe:
     acceleration over the last ``window`` s (least-squares slope of its speed) exceeds the
     measured ax by less than ``settle_accel`` m/s²: the slip alone is not enough, a low speed
     estimate makes it small while the wheel still slips. Spin-up takes about λ v Iw / (Rw² μ Fz): 0.5 s from λ = 0.12 at
-    50 km/h on ice, a few hundredths on asphalt. probe_after = inf switches it off. Times in s.
+    50 km/h on ice, a few hundredths on asphalt. probe_after = inf switches it off. Times in s,
+    dt the control period; the windows are converted to periods with it.
     """
 
     def __init__(self, probe_after: float = 1.0, probe_max: float = 1.5, anchor_slip: float = 0.03,
                  anchor_tol: float = 0.01, slip_stiffness: float = 20.0, window: float = 0.1,
                  settle_accel: float = 1.5, free_torque: float = 20.0, probe_decel: float = 5.0,
                  dt: float = 0.01) -> None:
-        values = dict(probe_after=probe_after, probe_max=probe_max, anchor_slip=anchor_slip, anchor_tol=anchor_tol,
-                      slip_stiffness=slip_stiffness, window=window, settle_accel=settle_accel,
-                      free_torque=free_torque, probe_decel=probe_decel, dt=dt)
-        for key, value in values.items():
-            if not value > 0:
-                raise ValueError(f"{key} must be > 0, got {value}")
-        self.probe_after, self.probe_max, self.anchor_slip, self.dt = probe_after, probe_max, anchor_slip, dt
-        self.settle_accel, self.free_torque = float(settle_accel), float(free_torque)
-        self.anchor_tol, self.slip_stiffness = float(anchor_tol), float(slip_stiffness)
-        self.probe_decel = float(probe_decel)
+        self.probe_after = _check("probe_after", probe_after, 0.001, 100.0, "s", inf_ok=True)
+        self.probe_max = _check("probe_max", probe_max, 0.001, 10.0, "s")
+        self.anchor_slip = _check("anchor_slip", anchor_slip, 0.001, 0.2)
+        self.anchor_tol = _check("anchor_tol", anchor_tol, 1e-4, 0.1)
+        self.slip_stiffness = _check("slip_stiffness", slip_stiffness, 1.0, 100.0)
+        window = _check("window", window, 0.001, 1.0, "s")
+        self.settle_accel = _check("settle_accel", settle_accel, 0.01, 20.0, "m/s²")
+        self.free_torque = _check("free_torque", free_torque, 0.0, 1000.0, "N m")
+        self.probe_decel = _check("probe_decel", probe_decel, 0.1, 15.0, "m/s²")
+        self.dt = dt = _check("dt", dt, *DT_RANGE, "s")
         self.lag = max(int(round(window / dt)), 1)  # periods of the anchor window
         self.slope_weights = _slope_weights(max(self.lag, 2), dt)  # the spin-up window
         self.reset()
@@ -197,12 +239,13 @@ class SpeedProbe:
 class _SlipLoop:
     """Shared parameters of the slip-regulating controllers.
 
-    target_slip: braking slip set-point [-]; cutoff_speed: below this vehicle speed (m/s) the
-    driver's demand passes unmodulated (slip is ill-defined near standstill). It lies below the
-    3 m/s above which a locked wheel counts (SPEC §8) by a margin for the speed estimate's error
-    after a long low-friction stop (a few tenths of m/s) and the brake's lag; radius Rw [m] and
-    inertia Iw [kg m²] of the wheels; dt: control period [s]; k_heading, k_rate: the gains
-    of the :class:`YawControl` the loop applies last.
+    target_slip: braking slip set-point [-], in [0.01, 0.5]; cutoff_speed: below this vehicle
+    speed (m/s, in [0, 20]) the driver's demand passes unmodulated (slip is ill-defined near
+    standstill). It lies below the 3 m/s above which a locked wheel counts (SPEC §8) by a margin
+    for the speed estimate's error after a long low-friction stop (a few tenths of m/s) and the
+    brake's lag; radius Rw [m, 0.1-1] and inertia Iw [kg m², 0.1-20] of the wheels; dt: control
+    period [s, ``DT_RANGE``]; k_heading, k_rate: the gains of the :class:`YawControl` the loop
+    applies last; probe_after: that of the :class:`SpeedProbe` (their ranges).
     """
 
     target_slip: float = 0.12
@@ -215,14 +258,13 @@ class _SlipLoop:
     probe_after: float = 1.0
 
     def __post_init__(self) -> None:
+        self.target_slip = _check("target_slip", self.target_slip, 0.01, 0.5)
+        self.cutoff_speed = _check("cutoff_speed", self.cutoff_speed, 0.0, 20.0, "m/s")
+        self.radius = _check("radius", self.radius, 0.1, 1.0, "m")
+        self.inertia = _check("inertia", self.inertia, 0.1, 20.0, "kg m²")
+        self.dt = _check("dt", self.dt, *DT_RANGE, "s")
         self.yaw = YawControl(self.k_heading, self.k_rate, dt=self.dt)
         self.probe = SpeedProbe(self.probe_after, dt=self.dt)
-        if not 0.01 <= self.target_slip <= 0.5:
-            raise ValueError(f"target_slip must be in [0.01, 0.5], got {self.target_slip}")
-        if not 0.0 <= self.cutoff_speed <= 20.0:
-            raise ValueError(f"cutoff_speed must be in [0, 20] m/s, got {self.cutoff_speed}")
-        if not 0.0 < self.dt <= 0.1:
-            raise ValueError(f"dt must be in (0, 0.1] s, got {self.dt}")
 
     def scale(self, obs: dict) -> float:
         """Torque per unit slip rate, Iw v / R (N m s), at the observed speed."""
@@ -244,14 +286,16 @@ class FeedbackLinearisation(Controller):
     """Estimated-force feedback linearisation: Tb = Rw F̂x + (Iw v / Rw) k (λ* - λ).
 
     With the estimator's force F̂x the wheel's torque balance is cancelled and the slip error
-    decays at rate k (1/s): dλ/dt = -k (λ - λ*). k: closed-loop rate, 1/s.
+    decays at rate k (1/s): dλ/dt = -k (λ - λ*). k: closed-loop rate, 1/s, in [0, 1000]; the
+    other keywords (``**loop``): :class:`_SlipLoop`.
     """
 
     name = "feedback_linearisation"
+    passes_on_to = _SlipLoop  # where **loop goes (controller_parameters)
 
     def __init__(self, target_slip: float = 0.12, k: float = 30.0, **loop) -> None:
+        self.k = _check("k", k, 0.0, 1000.0, "1/s")
         self.loop = _SlipLoop(target_slip=target_slip, **loop)
-        self.k = float(k)
 
     def reset(self) -> None:
         self.loop.yaw.reset()
@@ -267,14 +311,17 @@ class PISlip(Controller):
     """Gain-scheduled PI slip control with anti-windup and a low-speed cut-off.
 
     Tb = Rw F̂x + (Iw v / Rw) (kp e + ki ∫e), e = λ* - λ; the integrator stops while the
-    command is limited (conditional integration). kp: 1/s, ki: 1/s².
+    command is limited (conditional integration). kp: 1/s, in [0, 1000]; ki: 1/s², in [0, 1e5];
+    the other keywords (``**loop``): :class:`_SlipLoop`.
     """
 
     name = "pi_slip"
+    passes_on_to = _SlipLoop  # where **loop goes (controller_parameters)
 
     def __init__(self, target_slip: float = 0.12, kp: float = 20.0, ki: float = 200.0, **loop) -> None:
+        self.kp = _check("kp", kp, 0.0, 1000.0, "1/s")
+        self.ki = _check("ki", ki, 0.0, 1e5, "1/s²")
         self.loop = _SlipLoop(target_slip=target_slip, **loop)
-        self.kp, self.ki = float(kp), float(ki)
         self.reset()
 
     def reset(self) -> None:
@@ -315,18 +362,27 @@ class ExtremumSeeking(PISlip):
     and the wheel-speed noise at low speed (3 σ ≈ 0.1 m/s / v), and on the surfaces whose peak
     lies there (snow, ice) the friction curve is flat beyond it, so holding λ ≥ 0.08 costs
     about 2 % of the peak friction and keeps the tyre clearly saturated for the estimator.
+
+    Ranges: dither [0.001, 1]; frequency [0.1, 25] Hz (25 Hz: the Nyquist frequency at the
+    longest control period, 0.02 s); gain [0.001, 100] 1/s; window [0.001, 10] s; slip_min and
+    slip_max in [0.001, 0.5] with slip_min < target_slip < slip_max; the other keywords
+    (``**pi``): :class:`PISlip`.
     """
 
     name = "extremum_seeking"
+    passes_on_to = PISlip  # where **pi goes (controller_parameters)
 
     def __init__(self, target_slip: float = 0.12, dither: float = 0.15, frequency: float = 5.0, gain: float = 1.0,
                  window: float = 0.15, slip_min: float = 0.08, slip_max: float = 0.3, **pi) -> None:
-        for key, value in dict(dither=dither, frequency=frequency, gain=gain, window=window).items():
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{key} must be a finite number > 0, got {value}")
-        if not 0.0 < slip_min < target_slip < slip_max <= 0.5:
+        self.dither = _check("dither", dither, 0.001, 1.0)
+        self.frequency = _check("frequency", frequency, 0.1, 25.0, "Hz")
+        self.gain = _check("gain", gain, 0.001, 100.0, "1/s")
+        self.window = _check("window", window, 0.001, 10.0, "s")
+        slip_min = _check("slip_min", slip_min, 0.001, 0.5)
+        slip_max = _check("slip_max", slip_max, 0.001, 0.5)
+        target_slip = _check("target_slip", target_slip, 0.01, 0.5)
+        if not slip_min < target_slip < slip_max:
             raise ValueError(f"need 0 < slip_min < target_slip < slip_max <= 0.5, got {slip_min}, {target_slip}, {slip_max}")
-        self.dither, self.frequency, self.gain, self.window = float(dither), float(frequency), float(gain), float(window)
         self.log_range = (np.log(slip_min), np.log(slip_max))
         super().__init__(target_slip=target_slip, **pi)
 
@@ -362,16 +418,17 @@ class ExtremumSeeking(PISlip):
 class SlidingMode(Controller):
     """Sliding-mode slip control: Tb = Rw F̂x + (Iw v / Rw) η sat((λ* - λ) / Φ).
 
-    η: reaching rate of the slip, 1/s; Φ: boundary layer (slip) that removes chattering.
+    η (``eta``): reaching rate of the slip, 1/s, in [0.01, 1000]; Φ (``phi``): boundary layer
+    (slip), in [0.001, 1], that removes chattering; the other keywords (``**loop``): :class:`_SlipLoop`.
     """
 
     name = "sliding_mode"
+    passes_on_to = _SlipLoop  # where **loop goes (controller_parameters)
 
     def __init__(self, target_slip: float = 0.12, eta: float = 3.0, phi: float = 0.05, **loop) -> None:
+        self.eta = _check("eta", eta, 0.01, 1000.0, "1/s")
+        self.phi = _check("phi", phi, 0.001, 1.0)
         self.loop = _SlipLoop(target_slip=target_slip, **loop)
-        if eta <= 0 or phi <= 0:
-            raise ValueError("eta and phi must be > 0")
-        self.eta, self.phi = float(eta), float(phi)
 
     def reset(self) -> None:
         self.loop.yaw.reset()
@@ -398,8 +455,9 @@ class RuleBasedABS(Controller):
     rolls at the car's deceleration (settled, below): on low friction a released wheel spins up at
     only Rw² μ Fz / Iw, about 5 m/s² on ice, so a_w falls below +a from noise long before the wheel
     has recovered, and a reference ramp run low makes λ small too early) → 5 build while
-    a_w > +A → 6 hold while a_w > +a → 7 stepped build (one step on one period in
-    ``step_period``) until a_w < -a → 8 release (no slip condition) while a_w < -a → 4.
+    a_w > +A → 6 hold while a_w > +a → 7 stepped build (a step on entry and one each time another
+    ``step_period`` s has passed, at most one a period) until a_w < -a → 8 release (no slip
+    condition) while a_w < -a → 4.
     Lock guard: in a build or hold phase (1, 2, 5, 6, 7) a slip above
     ``lock_slip`` goes to 8 at once: on low friction an over-braked wheel decelerates at only
     (Tb - Rw Fx) Rw / Iw, a few m/s² on ice, and would lock without ever crossing -a.
@@ -411,53 +469,64 @@ class RuleBasedABS(Controller):
     above the car: a wheel released to zero torque and settled (the least-squares slope of its
     speed over ``support_window`` s within ``settle_accel`` m/s² of the measured ax) for
     ``support_window`` s rolls freely at the car's speed; v_ref is then at most its speed.
-    The step size of phase 7 scales with the friction in use: min(``step_rate`` dt, ``step_fraction``
-    Rw Fz |ax| / g) N m, the latter a fraction of the torque the road carries at the present
-    deceleration (Fz the wheel's load with the measured load transfer); a fixed step (300 N m)
-    is several times what a wheel on ice can carry (about 70 N m).
+    The step size of phase 7 scales with the friction in use: min(``step_rate`` ``step_pulse``,
+    ``step_fraction`` Rw Fz |ax| / g) N m, the first a build pulse of ``step_pulse`` s, the latter
+    a fraction of the torque the road carries at the present deceleration (Fz the wheel's load
+    with the measured load transfer); a fixed step (300 N m) is several times what a wheel on ice
+    can carry (about 70 N m).
 
     a_w is the observed wheel acceleration low-passed with time constant ``accel_filter`` (s).
     a_minus, a_plus, a_big: the thresholds -a, +a, +A in m/s²; slip_threshold λ1, reapply_slip,
     lock_slip [-] (reapply_slip < λ1 < lock_slip); release_rate, build_rate, step_rate: torque
     rates in N m/s (release scaled up by a_w / -a when the wheel decelerates harder than -a);
-    hold_time, support_after in s; step_period in periods; ref_fraction, step_fraction [-];
-    k_heading, k_rate: gains of the :class:`YawControl` applied to the phase machine's torque.
+    hold_time, support_after, step_period, step_pulse (<= step_period) in s; ref_fraction,
+    step_fraction [-]; k_heading, k_rate: gains of the :class:`YawControl` applied to the phase
+    machine's torque; cutoff_speed (m/s): below this reference speed the demand passes; dt: the
+    control period (s), with which the filter, the windows and the step timing are converted to
+    periods (at 0.01 s, the default, the step period 0.03 s is the former 3 periods and the pulse
+    0.01 s the former one). The ranges are those of ``__init__``'s checks.
     """
 
     name = "rule_based"
 
     def __init__(self, a_minus: float = 20.0, a_plus: float = 3.0, a_big: float = 40.0, slip_threshold: float = 0.12,
                  release_rate: float = 8000.0, build_rate: float = 20000.0, step_rate: float = 30000.0,
-                 hold_time: float = 0.03, step_period: int = 3, ref_margin: float = 0.6, ref_fraction: float = 0.2,
+                 hold_time: float = 0.03, step_period: float = 0.03, step_pulse: float = 0.01,
+                 ref_margin: float = 0.6, ref_fraction: float = 0.2,
                  accel_filter: float = 0.01, step_fraction: float = 0.6, reapply_slip: float = 0.05,
                  lock_slip: float = 0.15, reapply_decel: float = 3.0, support_after: float = 1.0,
                  support_window: float = 0.1, settle_accel: float = 1.0,
                  k_heading: float = 50000.0, k_rate: float = 20000.0, cutoff_speed: float = 3.0,
                  dt: float = 0.01) -> None:
-        values = dict(a_minus=a_minus, a_plus=a_plus, a_big=a_big, release_rate=release_rate, build_rate=build_rate,
-                      step_rate=step_rate, hold_time=hold_time, ref_margin=ref_margin, ref_fraction=ref_fraction,
-                      accel_filter=accel_filter, step_fraction=step_fraction, support_window=support_window,
-                      settle_accel=settle_accel, reapply_decel=reapply_decel, support_after=support_after, dt=dt)
-        for key, value in values.items():
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{key} must be a finite number > 0, got {value}")
+        self.a_minus = -_check("a_minus", a_minus, 0.5, 200.0, "m/s²")
+        self.a_plus = _check("a_plus", a_plus, 0.1, 200.0, "m/s²")
+        self.a_big = _check("a_big", a_big, 0.5, 500.0, "m/s²")
         if not a_plus < a_big:
             raise ValueError(f"a_plus ({a_plus}) must be below a_big ({a_big})")
-        if not 0.01 <= slip_threshold <= 0.5:
-            raise ValueError(f"slip_threshold must be in [0.01, 0.5], got {slip_threshold}")
-        if not 0.0 < reapply_slip < slip_threshold < lock_slip <= 0.9:
+        self.slip_threshold = _check("slip_threshold", slip_threshold, 0.01, 0.5)
+        self.reapply_slip = _check("reapply_slip", reapply_slip, 0.001, 0.5)
+        self.lock_slip = _check("lock_slip", lock_slip, 0.01, 0.9)
+        if not reapply_slip < slip_threshold < lock_slip:
             raise ValueError(f"need 0 < reapply_slip < slip_threshold < lock_slip <= 0.9, got "
                              f"{reapply_slip}, {slip_threshold}, {lock_slip}")
-        if not (isinstance(step_period, int) and step_period >= 1):
-            raise ValueError(f"step_period must be an integer >= 1, got {step_period!r}")
-        self.a_minus, self.a_plus, self.a_big = -float(a_minus), float(a_plus), float(a_big)
-        self.slip_threshold, self.hold_time, self.step_period = float(slip_threshold), float(hold_time), step_period
-        self.reapply_slip, self.lock_slip = float(reapply_slip), float(lock_slip)
-        self.reapply_decel, self.support_after = float(reapply_decel), float(support_after)
-        self.release_rate, self.build_rate, self.step_rate = float(release_rate), float(build_rate), float(step_rate)
-        self.ref_margin, self.ref_fraction = float(ref_margin), float(ref_fraction)
-        self.step_fraction = float(step_fraction)
-        self.cutoff_speed, self.dt, self.settle_accel = float(cutoff_speed), float(dt), float(settle_accel)
+        self.release_rate = _check("release_rate", release_rate, 10.0, 1e6, "N m/s")
+        self.build_rate = _check("build_rate", build_rate, 10.0, 1e6, "N m/s")
+        self.step_rate = _check("step_rate", step_rate, 10.0, 1e6, "N m/s")
+        self.hold_time = _check("hold_time", hold_time, 0.0, 1.0, "s")
+        self.step_period = _check("step_period", step_period, 0.001, 0.5, "s")
+        self.step_pulse = _check("step_pulse", step_pulse, 0.001, 0.5, "s")
+        if not step_pulse <= step_period:
+            raise ValueError(f"step_pulse ({step_pulse}) must not exceed step_period ({step_period})")
+        self.ref_margin = _check("ref_margin", ref_margin, 0.0, 10.0, "m/s²")
+        self.ref_fraction = _check("ref_fraction", ref_fraction, 0.0, 2.0)
+        accel_filter = _check("accel_filter", accel_filter, 0.0, 1.0, "s")
+        self.step_fraction = _check("step_fraction", step_fraction, 0.01, 1.0)
+        self.reapply_decel = _check("reapply_decel", reapply_decel, 0.0, 15.0, "m/s²")
+        self.support_after = _check("support_after", support_after, 0.0, 100.0, "s")
+        support_window = _check("support_window", support_window, 0.002, 1.0, "s")
+        self.settle_accel = _check("settle_accel", settle_accel, 0.01, 20.0, "m/s²")
+        self.cutoff_speed = _check("cutoff_speed", cutoff_speed, 0.0, 20.0, "m/s")
+        self.dt = dt = _check("dt", dt, *DT_RANGE, "s")
         self.alpha = dt / (dt + accel_filter)
         self.slope_weights = _slope_weights(max(int(round(support_window / dt)), 2), dt)
         self.yaw = YawControl(k_heading, k_rate, dt=dt)
@@ -509,7 +578,7 @@ class RuleBasedABS(Controller):
         low = -ax < self.reapply_decel
         self.recovered = self.reapply_slip if low else self.slip_threshold
         self.wait_settle = low and self.unsupported > self.support_after
-        self.step = np.minimum(self.step_rate * self.dt,
+        self.step = np.minimum(self.step_rate * self.step_pulse,
                                self.step_fraction * _P.wheel_radius * _wheel_loads(ax) * max(-ax, 0.0) / GRAVITY)
         for i in range(4):
             self._advance(i, self.accel[i], slip[i], demand[i])
@@ -532,7 +601,8 @@ class RuleBasedABS(Controller):
         elif phase == 4:
             if a > self.a_big:
                 new = 5
-            elif a < self.a_plus and self.timer[i] > self.hold_time:
+            # held beyond hold_time; the margin keeps a sum of periods equal to it (6 x 0.005 s) from counting
+            elif a < self.a_plus and self.timer[i] > self.hold_time + 1e-9:
                 recovered = slip < self.recovered and (self.settled[i] or not self.wait_settle)
                 new = 3 if slip > self.slip_threshold else (7 if recovered else 4)
         elif phase == 5 and a < self.a_big:
@@ -549,15 +619,25 @@ class RuleBasedABS(Controller):
             self.torque[i] = max(self.torque[i] - self.release_rate * max(a / self.a_minus, 1.0) * dt, 0.0)
         elif new == 5:
             self.torque[i] += self.build_rate * dt
-        elif new == 7 and round(self.timer[i] / dt) % self.step_period == 0:
+        elif new == 7 and self._step_due(self.timer[i]):
             self.torque[i] += self.step[i]
 
+    def _step_due(self, timer: float) -> bool:
+        """Whether phase 7, ``timer`` s old, steps in this period: on entry, then in each period
+        in which another ``step_period`` has passed (at most one step a period)."""
+        n = round(timer / self.dt)  # periods since phase 7 began
+        steps = [math.floor(k * self.dt / self.step_period + 1e-9) for k in (n - 1, n)]  # steps due by then
+        return steps[1] != steps[0]
 
-def _pretrained_rl(**kwargs):
-    """The shipped RL policy (``agents/pretrained``), loaded on first use (torch and SB3 only then)."""
-    from agents.rl import load_pretrained
 
-    return load_pretrained(**kwargs)
+def _pretrained_rl(directory=None, dt: float = 0.01):
+    """The shipped RL policy (``agents/pretrained``, or ``directory``), loaded on first use (torch
+    and SB3 only then). ``dt`` is checked like every controller's and otherwise ignored: the
+    policy is memoryless and acts on physical units (it was trained at 0.01 s)."""
+    _check("dt", dt, *DT_RANGE, "s")
+    from agents.rl import PRETRAINED_DIR, load_pretrained
+
+    return load_pretrained(PRETRAINED_DIR if directory is None else directory)
 
 
 _pretrained_rl.name = "rl"
@@ -565,8 +645,28 @@ CLASSICAL = (NoABS, RuleBasedABS, PISlip, SlidingMode, FeedbackLinearisation, Ex
 CONTROLLERS = {c.name: c for c in (*CLASSICAL, _pretrained_rl)}
 
 
-def make_controller(name: str, **kwargs) -> Controller:
-    """A controller by name (``CONTROLLERS``) with its keyword parameters."""
+def controller_parameters(name: str) -> dict[str, object]:
+    """The keyword parameters of controller ``name`` and their defaults, those it passes on
+    (``**loop``, ``**pi``: its class's ``passes_on_to``) included, its own first."""
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; valid: {', '.join(CONTROLLERS)}")
+    out: dict[str, object] = {}
+    target = CONTROLLERS[name]
+    while target is not None:
+        params = inspect.signature(target).parameters.values()
+        for p in params:
+            if p.default is not p.empty:
+                out.setdefault(p.name, p.default)
+        target = getattr(target, "passes_on_to", None) if any(p.kind is p.VAR_KEYWORD for p in params) else None
+    return out
+
+
+def make_controller(name: str, **kwargs) -> Controller:
+    """A controller by name (``CONTROLLERS``) with its keyword parameters (``controller_parameters``),
+    ``dt`` the environment's control period (s, default 0.01)."""
+    valid = controller_parameters(name)
+    unknown = [k for k in kwargs if k not in valid]
+    if unknown:
+        raise ValueError(f"{name}: unknown parameter{'s' if len(unknown) > 1 else ''} {', '.join(unknown)}; "
+                         f"valid: {', '.join(valid)}")
     return CONTROLLERS[name](**kwargs)

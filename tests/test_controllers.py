@@ -1,15 +1,20 @@
 """Classical controllers through the environment: interface, floors and orderings on straight stops."""
 
 import dataclasses
+import re
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import abs_env
+from abs_env.env import ABSEnv
+from abs_env.metrics import ideal_distance
 from abs_env.road import FrictionMap
 from abs_env.scenarios import REGISTRY, Scenario
-from agents.controllers import CLASSICAL, NoABS, make_controller
+from abs_env.tires import get_tire
+from abs_env.vehicle import VehicleParams
+from agents.controllers import CLASSICAL, CONTROLLERS, NoABS, controller_parameters, make_controller
 
 
 def _episode(controller, scenario, obs_mode="estimated", seed=0):
@@ -35,13 +40,17 @@ def test_abs_controllers_prevent_lock_and_beat_no_abs(scenario):
         assert m["efficiency"] >= (0.80 if name == "rule_based" else 0.85), name
 
 
-def test_slip_controllers_reach_the_ramp_limited_bound_on_dry_asphalt():
-    """The 0.15 s demand ramp costs v0 * ramp / 2 of travel against the ideal stop (SPEC §8), so no
-    controller can beat ideal / (ideal + v0 ramp / 2) (drag and rolling resistance aside, which
-    help by about 1 %); the best continuous controller, truth-fed, must come within 2 % of it."""
+def test_slip_controllers_reach_the_actuation_bound_on_dry_asphalt():
+    """The ideal (SPEC §8) applies the driver's demand at once; in the environment it reaches the
+    tyre through the brake's first-order lag (a ramp followed tau = 20 ms late) and a hold over each
+    10 ms control step (half a step late on average). A perfect ABS so delayed stops at
+    ideal_distance(delay = tau + dt / 2); the best continuous controller, truth-fed, at its best
+    fixed slip must come within 2 % of that bound and not beat it by more than 0.5 %."""
     m = _episode(make_controller("pi_slip", target_slip=0.15), "straight_dry", obs_mode="true")
-    bound = m["ideal_distance"] / (m["ideal_distance"] + m["initial_speed"] * 0.15 / 2)
-    assert 0.98 * bound <= m["efficiency"] <= 1.01 * bound
+    car = VehicleParams.paper_sedan()
+    delayed = ideal_distance(REGISTRY["straight_dry"], get_tire("sti"), car, delay=car.brake_time_constant + 0.005)
+    bound = m["ideal_distance"] / delayed
+    assert 0.98 * bound <= m["efficiency"] <= 1.005 * bound
 
 
 def test_rule_based_abs_cycles_through_its_phases():
@@ -255,3 +264,104 @@ def test_speed_probe_runs_on_medium_friction_with_a_payload():
     m = _episode(make_controller("pi_slip"), loaded)
     assert m["stopped"] == 1.0
     assert m["lock_time"] <= 0.1
+
+
+@pytest.mark.parametrize("name", [c.name for c in CLASSICAL if not c.stateless])
+def test_stateful_controllers_refuse_a_batch_of_vehicles(name):
+    """One controller's filters, integrators and phases would mix the vehicles of a batch (the
+    rule-based controller fell from 0.90 to 0.64 of efficiency so, silently): a batch of more than
+    one row is an error; a batch of one is the single observation."""
+    env = gym.make(abs_env.ENV_ID, scenario="straight_dry")
+    obs, _ = env.reset(seed=0)
+    obs, *_ = env.step(np.ones(4, dtype=np.float32))
+    with pytest.raises(ValueError, match="per-vehicle state.*one controller per environment"):
+        make_controller(name).predict(np.stack([obs, obs]))
+    one, _ = make_controller(name).predict(obs[None])
+    assert one.shape == (1, 4) and np.array_equal(one[0], make_controller(name).predict(obs)[0])
+    with pytest.raises(ValueError, match="shape"):
+        make_controller(name).predict(obs[None, None])
+
+
+DTS = (0.005, 0.01, 0.02)
+DT_TOLERANCE = 0.05  # see the test's docstring
+
+
+@pytest.mark.parametrize("name", [c.name for c in CLASSICAL])
+def test_controllers_behave_the_same_in_seconds_at_any_control_period(name):
+    """Every constant is set in seconds and converted with ``dt``: on wet asphalt from 100 km/h
+    at a control period of 0.005, 0.01 and 0.02 s each controller stops the car, no ABS
+    controller locks a wheel more than 0.1 s, and the efficiency stays within 5 % of that at
+    0.01 s. The tolerance: a period of 0.02 s adds 5 ms of mean sampling delay to limit cycles
+    of a few tens of ms; the slip loops lose at most 2 % by it (seeds 0-3), the rule-based
+    cycle, whose threshold events are seen a period late, 4 % on this seed (up to 13 % on
+    others, its reference speed running high after deeper releases: a matter for its tuning).
+    A period left as a constant shows far beyond it: the rule-based controller set up for
+    0.01 s in a 0.02 s environment never stops the car. Ratios between periods, not absolute
+    efficiencies, so that a revision of the metric leaves the test alone."""
+    efficiency = {}
+    for dt in DTS:
+        env = ABSEnv(scenario="straight_wet", control_dt=dt)
+        controller = make_controller(name, dt=dt)
+        obs, _ = env.reset(seed=0)
+        while True:
+            obs, _, terminated, truncated, info = env.step(controller.predict(obs)[0])
+            if terminated or truncated:
+                break
+        m = info["episode_metrics"]
+        assert m["stopped"] == 1.0, f"{name} at dt={dt}"
+        if name != "no_abs":
+            assert m["lock_time"] <= 0.1, f"{name} at dt={dt}: lock {m['lock_time']:.2f} s"
+        efficiency[dt] = m["efficiency"]
+    for dt in (0.005, 0.02):
+        ratio = efficiency[dt] / efficiency[0.01]
+        assert abs(ratio - 1.0) <= DT_TOLERANCE, f"{name}: efficiency at dt={dt} / at 0.01 = {ratio:.3f}"
+
+
+def test_rule_based_phase_7_steps_every_step_period_in_seconds():
+    """Phase 7 steps on entry and once each 0.03 s (the former 3 periods) at any period: 20
+    steps in 0.6 s; at 0.02 s, where 0.03 s is no whole number of periods, 2 and 1 periods
+    alternate. The step itself is step_rate x step_pulse (300 N m), not step_rate x dt."""
+    for dt in DTS:
+        controller = make_controller("rule_based", dt=dt)
+        periods = int(round(0.6 / dt))
+        assert sum(controller._step_due(n * dt) for n in range(periods)) == 20, dt
+    obs = {"demand": np.full(4, 2500.0), "wheel_speed": np.full(4, 20.0), "wheel_accel": np.zeros(4), "ax": -9.0,
+           "vx": 20.0, "steer": 0.0, "r": 0.0}  # dry asphalt: the front wheels carry far more than 300 N m
+    for dt in DTS:
+        controller = make_controller("rule_based", dt=dt)
+        controller.act(obs)
+        assert np.allclose(controller.step[:2], 300.0), dt
+
+
+def _out_of_range_values(key):
+    values = [float("nan"), -1e9, 1e9, -float("inf"), True, "1", None]
+    return values if key == "probe_after" else [*values, float("inf")]  # probe_after=inf: no speed probe
+
+
+PARAMETERS = [(name, key) for name in (c.name for c in CLASSICAL) for key in controller_parameters(name)]
+
+
+@pytest.mark.parametrize("name,key", PARAMETERS, ids=[f"{n}-{k}" for n, k in PARAMETERS])
+def test_every_parameter_is_range_checked(name, key):
+    """NaN, inf, out-of-range values, bools and non-numbers raise ValueError naming the parameter
+    and its range; the default lies inside that range (and passes when given explicitly)."""
+    default = controller_parameters(name)[key]
+    for value in _out_of_range_values(key):
+        with pytest.raises(ValueError, match=rf"^{key} must be a number in \[") as err:
+            make_controller(name, **{key: value})
+    lo, hi = map(float, re.search(r"in \[([^,]+), ([^\]]+)\]", str(err.value)).groups())
+    assert lo <= default <= hi, f"{name}.{key}: default {default} outside [{lo}, {hi}]"
+    make_controller(name, **{key: default})
+
+
+def test_unknown_parameters_and_the_rl_entry():
+    """An unknown keyword names the valid ones; the ``rl`` entry accepts (and checks) ``dt``."""
+    with pytest.raises(ValueError, match="pi_slip: unknown parameter kq; valid: target_slip, kp, ki, .*dt"):
+        make_controller("pi_slip", kq=1.0)
+    with pytest.raises(ValueError, match="unknown parameter step_periods; valid: .*step_period"):
+        make_controller("rule_based", step_periods=3)
+    with pytest.raises(ValueError, match="no_abs: unknown parameter kp; valid: dt"):
+        make_controller("no_abs", kp=1.0)
+    assert "dt" in controller_parameters("rl") and set(CONTROLLERS) == {*(c.name for c in CLASSICAL), "rl"}
+    with pytest.raises(ValueError, match="^dt must be a number in"):
+        make_controller("rl", dt=0.5)  # checked before the policy is loaded
