@@ -10,28 +10,41 @@ from pathlib import Path
 
 def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
-    parser = argparse.ArgumentParser(prog="abs-env", description="ABS research environment: plant, estimators, benchmarks.")
+    parser = argparse.ArgumentParser(prog="abs-env", allow_abbrev=False,
+                                     description="ABS research environment: plant, estimators, benchmarks.")
     sub = parser.add_subparsers(dest="command", required=True)
-    paper = sub.add_parser("paper", help="the paper's manoeuvre: plant numbers, estimator accuracy and flops, plots")
+    paper = sub.add_parser("paper", help="the paper's manoeuvre: plant numbers, estimator accuracy and flops, plots",
+                           allow_abbrev=False)
     paper.add_argument("--seeds", type=int, default=3, help="noise seeds per estimator (default 3)")
     paper.add_argument("--out", type=Path, default=None, help="output folder (default runs/paper-<time>)")
     paper.add_argument("--tire", default="sti", help="tire model: sti, pac2002, burckhardt, dugoff")
-    comp = sub.add_parser("compare", help="controllers x estimators / obs modes x scenarios x seeds: CSV, table, plots")
+    comp = sub.add_parser("compare", help="controllers x estimators / obs modes x scenarios x seeds: CSV, table, plots",
+                          allow_abbrev=False)
     comp.add_argument("--preset", choices=("quick", "full"), default="quick")
     comp.add_argument("--controllers", help="comma-separated controller names (default: the preset's)")
     comp.add_argument("--estimators", help="comma-separated estimator names")
     comp.add_argument("--obs-modes", help="comma-separated observation modes (estimated, measured, true)")
     comp.add_argument("--scenarios", help="comma-separated scenario names")
-    comp.add_argument("--seeds", type=int, help="seeds per cell")
-    comp.add_argument("--out", type=Path, default=None, help="output folder (default runs/compare-<time>)")
-    sub.add_parser("train", help="train a PPO or SAC braking policy (abs-env train --help)", add_help=False)
+    comp.add_argument("--seeds", help="seeds per cell: a count N (seeds 0..N-1), a range A-B (inclusive), a list "
+                                      "A,B,C or a mix such as 3,10-12 (default: the preset's count)")
+    comp.add_argument("--out", type=Path, default=None,
+                      help="output folder (default runs/compare-<time>); results.csv grows as each cell finishes. "
+                           "An existing non-empty folder is refused unless --resume")
+    comp.add_argument("--resume", action="store_true",
+                      help="continue the sweep in --out: skip the runs already in its results.csv")
+    sub.add_parser("train", help="train a PPO or SAC braking policy (abs-env train --help)", add_help=False,
+                   allow_abbrev=False)
     sub.add_parser("evaluate", help="a trained policy beside the classical controllers (abs-env evaluate --help)",
-                   add_help=False)
-    sub.add_parser("bench", help="performance benchmarks (python -m abs_env.bench --help)", add_help=False)
-    sub.add_parser("tires", help="peak mu, peak slip and stiffness per tire model and surface", add_help=False)
-    sub.add_parser("params", help="the plant's parameter table (VehicleParams.paper_sedan)")
-    sub.add_parser("scenarios", help="the named scenarios with their descriptions and longest duration")
-    sub.add_parser("validate", help="plant validation against analytic physics (table of numbers)", add_help=False)
+                   add_help=False, allow_abbrev=False)
+    sub.add_parser("bench", help="performance benchmarks (python -m abs_env.bench --help)", add_help=False,
+                   allow_abbrev=False)
+    sub.add_parser("tires", help="peak mu, peak slip and stiffness per tire model and surface", add_help=False,
+                   allow_abbrev=False)
+    sub.add_parser("params", help="the plant's parameter table (VehicleParams.paper_sedan)", allow_abbrev=False)
+    sub.add_parser("scenarios", help="the named scenarios with their descriptions and longest duration",
+                   allow_abbrev=False)
+    sub.add_parser("validate", help="plant validation against analytic physics (table of numbers)", add_help=False,
+                   allow_abbrev=False)
     args, rest = parser.parse_known_args(argv)
     if args.command in ("train", "evaluate"):
         from agents import rl_cli
@@ -42,7 +55,7 @@ def main(argv: list[str] | None = None) -> None:
 
         bench_main(rest)
     elif args.command == "compare":
-        from agents.harness import PRESETS, compare
+        from agents.harness import PRESETS, compare, parse_seeds
 
         if rest:
             parser.error(f"unrecognized arguments: {' '.join(rest)}")
@@ -52,9 +65,10 @@ def main(argv: list[str] | None = None) -> None:
             return tuple(v for v in value.split(",") if v) if value else preset[key]
 
         try:
+            seeds = preset["seeds"] if args.seeds is None else parse_seeds(args.seeds)
             out = compare(pick(args.controllers, "controllers"), pick(args.estimators, "estimators"),
-                          pick(args.obs_modes, "obs_modes"), pick(args.scenarios, "scenarios"),
-                          preset["seeds"] if args.seeds is None else args.seeds, args.out)
+                          pick(args.obs_modes, "obs_modes"), pick(args.scenarios, "scenarios"), seeds, args.out,
+                          resume=args.resume)
         except ValueError as err:
             parser.error(str(err))
         print((out / "results.md").read_text())

@@ -2,14 +2,18 @@
 
 Each (controller, estimator, obs_mode, scenario) cell runs all its seeds at once on the native
 vector environment, one controller instance per environment, until every seed has finished
-its first episode. Results: one row per run with every episode metric (SPEC §8).
+its first episode. Results: one row per run with every episode metric (SPEC §8), appended to
+results.csv as each cell finishes, so that an interrupted sweep resumes where it stopped.
 """
 
 from __future__ import annotations
 
 import csv
 import datetime as _dt
+import io
 import itertools
+import os
+import re
 from pathlib import Path
 from typing import Sequence
 
@@ -35,13 +39,47 @@ PRESETS = {
              "scenarios": tuple(name for name in REGISTRY if name != "paper"), "seeds": 5},
 }
 TRACE_SIGNALS = ("t", "vx", "slip")
+CONTROL_DT = 0.01  # s: the control period the harness runs the environment at (its default)
+CELL_KEYS = ("controller", "estimator", "obs_mode", "scenario", "seed")
+CSV_KEYS = (*CELL_KEYS, *METRIC_KEYS)
+WORST_KEYS = ("lock_time", "max_sideslip", "heading_change", "lateral_deviation")
+UNSTABLE = "⚠"
+LEGEND_UNSTABLE = (f"{UNSTABLE} unstable: at least one seed locks a wheel > 0.1 s, max_sideslip > 0.15 rad, "
+                   "or leaves its lane.")
+SEEDS_FORMS = "a count N (seeds 0..N-1), a range A-B (inclusive), a list A,B,C, or a mix such as 3,10-12"
+
+
+def parse_seeds(text: str) -> tuple[int, ...]:
+    """Seeds from ``--seeds`` text: "5" is seeds 0..4, "100-119" a range (inclusive), "3,7,9" a list,
+    "3,10-12" a mix. A ValueError naming --seeds and the valid forms for anything else."""
+    def bad(why: str) -> ValueError:
+        return ValueError(f"--seeds {text!r}: {why}; valid forms: {SEEDS_FORMS}")
+
+    if not text.strip():
+        raise bad("empty")
+    if re.fullmatch(r"\d+", text.strip()):
+        if int(text) < 1:
+            raise bad("a count must be >= 1")
+        return tuple(range(int(text)))
+    seeds: list[int] = []
+    for item in text.split(","):
+        match = re.fullmatch(r"(\d+)(?:-(\d+))?", item.strip())
+        if not match:
+            raise bad(f"{item.strip()!r} is not a seed >= 0 or a range A-B")
+        first, last = int(match[1]), int(match[2] if match[2] is not None else match[1])
+        if last < first:
+            raise bad(f"reversed range {item.strip()!r}")
+        seeds += range(first, last + 1)
+    if len(set(seeds)) != len(seeds):
+        raise bad("duplicate seeds")
+    return tuple(seeds)
 
 
 class _EachEnv:
     """A batch policy from one controller instance per environment (controllers keep state)."""
 
-    def __init__(self, name: str, n: int) -> None:
-        self.controllers = [make_controller(name) for _ in range(n)]
+    def __init__(self, name: str, n: int, dt: float) -> None:
+        self.controllers = [make_controller(name, dt=dt) for _ in range(n)]
 
     def predict(self, obs: np.ndarray, deterministic: bool = True):
         return np.stack([c.predict(o)[0] for c, o in zip(self.controllers, obs)]), None
@@ -57,8 +95,8 @@ def run_cell(controller: str, estimator: str, obs_mode: str, scenario: str, seed
             for k in TRACE_SIGNALS:
                 rows[k].append(np.array(infos["true"][k][0]))
 
-    out = run_episodes(_EachEnv(controller, len(seeds)), scenario, seeds, estimator, obs_mode, name=controller,
-                       on_step=record if trace else None)
+    out = run_episodes(_EachEnv(controller, len(seeds), CONTROL_DT), scenario, seeds, estimator, obs_mode,
+                       name=controller, on_step=record if trace else None, control_dt=CONTROL_DT)
     return out, ({k: np.array(v) for k, v in rows.items()} if rows is not None else None)
 
 
@@ -93,95 +131,208 @@ def recovery_time(trace: dict[str, np.ndarray], new_surface: str, tire: str = "s
 
 
 def compare(controllers: Sequence[str], estimators: Sequence[str], obs_modes: Sequence[str], scenarios: Sequence[str],
-            seeds: int, out_dir: Path | None = None, progress: bool = True) -> Path:
-    """Run the grid and write results.csv, results.md, efficiency.png and traces.png into out_dir."""
+            seeds: int | Sequence[int], out_dir: Path | None = None, progress: bool = True,
+            resume: bool = False) -> Path:
+    """Run the grid and write results.csv, results.md, efficiency.png and traces.png into out_dir.
+
+    seeds: a count (seeds 0..N-1) or the seeds themselves. Each cell's rows are appended to
+    results.csv as it finishes. An existing non-empty out_dir is an error unless resume, which
+    skips the runs (controller, estimator, obs_mode, scenario, seed) already in its results.csv;
+    the table and plots cover every row of results.csv.
+    """
     for name, values, valid in (("controller", controllers, CONTROLLERS), ("estimator", estimators, ESTIMATORS),
                                 ("obs_mode", obs_modes, ("estimated", "measured", "true")),
                                 ("scenario", scenarios, REGISTRY)):
         bad = [v for v in values if v not in valid]
         if bad or not values:
             raise ValueError(f"{name}s: unknown or empty {bad}; valid: {', '.join(valid)}")
-    if not isinstance(seeds, int) or seeds < 1:
-        raise ValueError(f"seeds must be an integer >= 1, got {seeds!r}")
+    seeds = _seed_tuple(seeds)
+    if resume and out_dir is None:
+        raise ValueError("resume (--resume) needs out_dir (--out): the folder of the sweep to continue")
     out_dir = out_dir or Path("runs") / f"compare-{_dt.datetime.now():%Y%m%d-%H%M%S}"
+    if out_dir.is_dir() and any(out_dir.iterdir()) and not resume:
+        raise ValueError(f"{out_dir} exists and is not empty: pass --resume to continue its sweep, "
+                         "or choose another --out folder")
     out_dir.mkdir(parents=True, exist_ok=True)
-    cells = list(itertools.product(controllers, estimators, obs_modes, scenarios))
-    rows: list[dict] = []
+    csv_path = out_dir / "results.csv"
+    done = {tuple(r[k] for k in CELL_KEYS) for r in _read_csv(csv_path)} if csv_path.exists() else set()
+    first = (estimators[0], obs_modes[0], scenarios[0])
     traces: dict[str, dict[str, np.ndarray]] = {}
-    for controller, estimator, obs_mode, scenario in tqdm(cells, desc="compare", unit="cell", disable=not progress):
-        want_trace = estimator == estimators[0] and obs_mode == obs_modes[0] and scenario == scenarios[0]
-        cell, trace = run_cell(controller, estimator, obs_mode, scenario, range(seeds), trace=want_trace)
-        rows += cell
-        if trace is not None:
-            traces[controller] = trace
-    _write_csv(rows, out_dir / "results.csv")
+    cells = list(itertools.product(controllers, estimators, obs_modes, scenarios))
+    for cell in tqdm(cells, desc="compare", unit="cell", disable=not progress):
+        todo = [seed for seed in seeds if (*cell, seed) not in done]
+        if todo:
+            want_trace = cell[1:] == first and todo[0] == seeds[0]
+            rows, trace = run_cell(*cell, todo, trace=want_trace)
+            _append_csv(rows, csv_path)
+            if trace is not None:
+                traces[cell[0]] = trace
+    for controller in controllers:
+        if controller not in traces:  # its trace cell ran before --resume: run its first seed again
+            traces[controller] = run_cell(controller, *first, seeds[:1], trace=True)[1]
+    rows = _read_csv(csv_path)
     (out_dir / "results.md").write_text(markdown(rows))
     _plot_efficiency(rows, out_dir / "efficiency.png")
-    _plot_traces(traces, scenarios[0], out_dir / "traces.png")
+    _plot_traces(traces, scenarios[0], seeds[0], out_dir / "traces.png")
     return out_dir
 
 
-def _write_csv(rows: list[dict], path: Path) -> None:
-    keys = ["controller", "estimator", "obs_mode", "scenario", "seed", *[k for k in METRIC_KEYS if k in rows[0]]]
-    with path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
+def _seed_tuple(seeds: int | Sequence[int]) -> tuple[int, ...]:
+    """Seeds 0..seeds-1 for a count, else the given seeds (non-empty, >= 0, no duplicates)."""
+    if isinstance(seeds, int):
+        if seeds < 1:
+            raise ValueError(f"seeds must be a count >= 1 or a sequence of seeds, got {seeds!r}")
+        return tuple(range(seeds))
+    out = tuple(int(s) for s in seeds)
+    if not out or min(out) < 0 or len(set(out)) != len(out):
+        raise ValueError(f"seeds must be non-empty, >= 0 and without duplicates, got {out!r}")
+    return out
+
+
+def _append_csv(rows: list[dict], path: Path) -> None:
+    """Append one cell's rows to path in one write, flushed and synced; the header first if the file is new."""
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=CSV_KEYS, extrasaction="ignore")
+    if not path.exists():
         writer.writeheader()
-        writer.writerows(rows)
+    writer.writerows(rows)
+    with path.open("a", newline="") as f:
+        f.write(text.getvalue())
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def _read_csv(path: Path) -> list[dict]:
+    """Rows of a results.csv written by this version (seed as int, metrics as float, empty as NaN)."""
+    with path.open(newline="") as f:
+        reader = csv.DictReader(f)
+        if tuple(reader.fieldnames or ()) != CSV_KEYS:
+            raise ValueError(f"{path} has other columns than this version writes ({', '.join(CSV_KEYS)}): "
+                             "choose another --out folder")
+        return [{**{k: r[k] for k in CELL_KEYS[:4]}, "seed": int(r["seed"]),
+                 **{k: float(r[k]) if r[k] else float("nan") for k in METRIC_KEYS}} for r in reader]
+
+
+def bootstrap_ci(values: Sequence[float], resamples: int = 2000, level: float = 0.95,
+                 seed: int = 0) -> tuple[float, float]:
+    """Percentile-bootstrap interval of the mean of values (a fixed-seed generator; one value: that value)."""
+    x = np.asarray(values, dtype=float)
+    if x.size == 1:
+        return float(x[0]), float(x[0])
+    means = x[np.random.default_rng(seed).integers(0, x.size, (resamples, x.size))].mean(axis=1)
+    low, high = np.percentile(means, [50 * (1 - level), 50 * (1 + level)])
+    return float(low), float(high)
 
 
 def summary(rows: list[dict]) -> dict[tuple, dict[str, float]]:
-    """Mean efficiency and worst lock time per (controller, estimator, obs_mode, scenario)."""
+    """Per (controller, estimator, obs_mode, scenario): mean efficiency and its 95 % bootstrap interval over
+    the seeds (efficiency_low, efficiency_high), mean stopping distance, the worst (max) of each WORST_KEYS
+    metric (NaN where the rows lack it), the number of unstable runs and of runs."""
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
-        groups.setdefault((r["controller"], r["estimator"], r["obs_mode"], r["scenario"]), []).append(r)
-    return {key: {"efficiency": float(np.mean([r["efficiency"] for r in g])),
-                  "lock_time": float(np.max([r["lock_time"] for r in g])),
-                  "stopping_distance": float(np.mean([r["stopping_distance"] for r in g])), "runs": len(g)}
-            for key, g in groups.items()}
+        groups.setdefault(tuple(r[k] for k in CELL_KEYS[:4]), []).append(r)
+    out = {}
+    for key, g in groups.items():
+        efficiency = [r["efficiency"] for r in g]
+        low, high = bootstrap_ci(efficiency)
+        out[key] = {"efficiency": float(np.mean(efficiency)), "efficiency_low": low, "efficiency_high": high,
+                    "stopping_distance": float(np.mean([r["stopping_distance"] for r in g])),
+                    **{k: float(np.max([r.get(k, np.nan) for r in g])) for k in WORST_KEYS},
+                    "unstable": sum(r.get("unstable", 0.0) > 0.5 for r in g), "runs": len(g)}
+    return out
 
 
 def markdown(rows: list[dict]) -> str:
-    """Table: one line per controller / estimator / obs mode, mean efficiency (worst lock time) per scenario."""
+    """Two tables: mean efficiency [95 % interval] per series and scenario, unstable cells marked; then the
+    worst lock time, sideslip, heading change and lateral deviation per series and scenario."""
     s = summary(rows)
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+    series = list(dict.fromkeys((r["controller"], r["estimator"], r["obs_mode"]) for r in rows))
+
+    def efficiency(v: dict | None) -> str:
+        if v is None:
+            return "–"
+        mark = f" {UNSTABLE}" if v["unstable"] else ""
+        return f"{v['efficiency']:.3f} [{v['efficiency_low']:.3f}, {v['efficiency_high']:.3f}]{mark}"
+
     lines = ["| controller | estimator | obs_mode | " + " | ".join(scenarios) + " |",
              "|---|---|---|" + "---:|" * len(scenarios)]
-    for c, e, o in dict.fromkeys((r["controller"], r["estimator"], r["obs_mode"]) for r in rows):
-        cells = [f"{s[(c, e, o, sc)]['efficiency']:.3f} ({s[(c, e, o, sc)]['lock_time']:.2f} s)" for sc in scenarios]
-        lines.append(f"| {c} | {e} | {o} | " + " | ".join(cells) + " |")
-    runs = {v["runs"] for v in s.values()}
-    lines += ["", f"Mean efficiency (ideal / stopping distance) over {', '.join(map(str, sorted(runs)))} seeds; "
-              "in brackets the worst lock time (any wheel λ > 0.9 above 3 m/s)."]
+    lines += [f"| {' | '.join(key)} | " + " | ".join(efficiency(s.get((*key, sc))) for sc in scenarios) + " |"
+              for key in series]
+    runs = ", ".join(map(str, sorted({v["runs"] for v in s.values()})))
+    lines += ["", f"Mean efficiency (ideal / stopping distance) over {runs} seeds; in brackets its 95 % percentile "
+              "bootstrap interval over the seeds (2000 resamples).", LEGEND_UNSTABLE, "",
+              "| controller | estimator | obs_mode | scenario | lock_time [s] | max_sideslip [rad] "
+              "| heading_change [rad] | lateral_deviation [m] | unstable runs |",
+              "|---|---|---|---|---:|---:|---:|---:|---:|"]
+    for key in series:
+        for sc in scenarios:
+            if (v := s.get((*key, sc))) is not None:
+                worst = " | ".join(f"{v[k]:.3f}" for k in WORST_KEYS)
+                mark = f" {UNSTABLE}" if v["unstable"] else ""
+                lines.append(f"| {' | '.join(key)} | {sc} | {worst} | {v['unstable']}/{v['runs']}{mark} |")
+    lines += ["", "Worst (max) over the seeds: lock_time (any wheel λ > 0.9 above 3 m/s), max_sideslip, "
+              "heading_change (absolute) and lateral_deviation.", LEGEND_UNSTABLE]
     return "\n".join(lines) + "\n"
 
 
+def _colours(n: int) -> list:
+    """n distinct colours: tab10 or tab20 (its strong half first) where they suffice, else n hues of hsv."""
+    import matplotlib
+
+    if n <= 10:
+        return list(matplotlib.colormaps["tab10"].colors[:n])
+    if n <= 20:
+        tab20 = matplotlib.colormaps["tab20"].colors
+        return list(tab20[0::2] + tab20[1::2])[:n]
+    return [matplotlib.colormaps["hsv"](k / n) for k in range(n)]
+
+
 def _plot_efficiency(rows: list[dict], path: Path) -> None:
+    """Bars of mean efficiency per scenario with their bootstrap intervals: one colour per controller, lighter
+    for its further estimator / obs mode series, unstable cells hatched; the legend right of the plot."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
 
     s = summary(rows)
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
     series = list(dict.fromkeys((r["controller"], r["estimator"], r["obs_mode"]) for r in rows))
+    controllers = list(dict.fromkeys(c for c, _, _ in series))
+    variants = list(dict.fromkeys((e, o) for _, e, o in series))
+    colour = dict(zip(controllers, _colours(len(controllers))))
     fig, ax = plt.subplots(figsize=(max(6, 1.6 * len(scenarios) + 3), 4.5))
     width = 0.8 / len(series)
+    nan = {"efficiency": np.nan, "efficiency_low": np.nan, "efficiency_high": np.nan, "unstable": 0}
+    handles = []
     for k, key in enumerate(series):
-        values = [s[(*key, sc)]["efficiency"] for sc in scenarios]
-        ax.bar(np.arange(len(scenarios)) + k * width, values, width, label=" / ".join(key))
+        v = [s.get((*key, sc), nan) for sc in scenarios]
+        mean = np.array([c["efficiency"] for c in v])
+        errors = [mean - [c["efficiency_low"] for c in v], [c["efficiency_high"] for c in v] - mean]
+        alpha = 1.0 - 0.6 * variants.index(key[1:]) / max(len(variants) - 1, 1)
+        style = {"facecolor": colour[key[0]], "alpha": alpha, "edgecolor": "black", "linewidth": 0.4}
+        bars = ax.bar(np.arange(len(scenarios)) + k * width, mean, width, yerr=errors, capsize=2,
+                      error_kw={"elinewidth": 0.8}, **style)
+        handles.append(Patch(label=" / ".join(key), **style))
+        for bar, c in zip(bars, v):
+            if c["unstable"]:
+                bar.set_hatch("xx")
     ax.set_xticks(np.arange(len(scenarios)) + 0.4 - width / 2)
     ax.set_xticklabels(scenarios, rotation=15)
     ax.set_ylabel("efficiency = ideal / stopping distance")
     ax.axhline(1.0, color="k", lw=0.6)
     ax.set_ylim(0.0, 1.35)
     ax.grid(axis="y", alpha=0.3)
-    ax.legend(fontsize=7, ncol=2, loc="upper center")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    handles.append(Patch(facecolor="white", edgecolor="black", hatch="xx", label="unstable (any seed)"))
+    ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    ax.set_title("mean efficiency over the seeds, 95 % bootstrap interval", fontsize=9)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
 
 
-def _plot_traces(traces: dict[str, dict[str, np.ndarray]], scenario: str, path: Path) -> None:
+def _plot_traces(traces: dict[str, dict[str, np.ndarray]], scenario: str, seed: int, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -197,7 +348,7 @@ def _plot_traces(traces: dict[str, dict[str, np.ndarray]], scenario: str, path: 
     for a in ax:
         a.grid(alpha=0.3)
         a.legend(fontsize=7)
-    fig.suptitle(f"{scenario}, seed 0: speed and front-left slip per controller")
+    fig.suptitle(f"{scenario}, seed {seed}: speed and front-left slip per controller")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -15,7 +15,8 @@ def train(argv: list[str]) -> None:
     """``abs-env train --algo {ppo,sac} [--scenario S] [--timesteps N] [--seed K] ...``"""
     from agents.train import EVAL_SCENARIOS, train as run
 
-    p = argparse.ArgumentParser(prog="abs-env train", description="Train a braking policy on the native vector env.")
+    p = argparse.ArgumentParser(prog="abs-env train", description="Train a braking policy on the native vector env.",
+                                allow_abbrev=False)
     p.add_argument("--algo", choices=ALGOS, default="ppo")
     p.add_argument("--scenario", help="training scenario, or a mix 'name:weight,name:weight' "
                                       "(default: the YAML's env_kwargs, 'random')")
@@ -57,32 +58,33 @@ def _names(value: str) -> tuple[str, ...]:
 def evaluate(argv: list[str]) -> None:
     """``abs-env evaluate [--model PATH] [--controllers a,b] [--scenarios a,b] [--seeds N] ...``"""
     from agents.controllers import CONTROLLERS
-    from agents.harness import PRESETS, markdown, run_cell
+    from agents.harness import PRESETS, markdown, parse_seeds, run_cell
     from agents.rl import load_pretrained, RLAgent
     from agents.rollout import run_episodes, threads_limited
 
     full = PRESETS["full"]
     classical = [c for c in CONTROLLERS if c != RLAgent.name]
     p = argparse.ArgumentParser(prog="abs-env evaluate",
-                                description="A trained policy beside the classical controllers, per scenario.")
+                                description="A trained policy beside the classical controllers, per scenario.",
+                                allow_abbrev=False)
     p.add_argument("--model", type=Path, help="model.zip (vecnormalize.pkl beside it, best_vecnormalize.pkl for "
                                               "best_model.zip; default: the shipped policy)")
     p.add_argument("--controllers", default=",".join(classical), help="classical controllers beside it ('' for none)")
     p.add_argument("--scenarios", default=",".join(full["scenarios"]), help="comma-separated scenario names")
-    p.add_argument("--seeds", type=int, default=full["seeds"], help="seeds per scenario")
+    p.add_argument("--seeds", default=str(full["seeds"]),
+                   help="seeds per scenario: a count N (seeds 0..N-1), a range A-B (inclusive), a list A,B,C or a mix "
+                        "such as 3,10-12 (default: %(default)s)")
     p.add_argument("--estimator", default="srekf")
     p.add_argument("--obs-mode", default="estimated", choices=("estimated", "measured", "true"))
     p.add_argument("--out", type=Path, help="output folder (default runs/evaluate-<time>)")
     args = p.parse_args(argv)
-    if args.seeds < 1:
-        p.error("--seeds must be >= 1")
     controllers, scenarios = _names(args.controllers), _names(args.scenarios)
     bad = [c for c in controllers if c not in CONTROLLERS]
     if bad:
         p.error(f"--controllers: unknown {bad}; valid: {', '.join(classical)}")
     try:
+        seeds = parse_seeds(args.seeds)
         agent = RLAgent.load(args.model) if args.model else load_pretrained()
-        seeds = range(args.seeds)
         rows = [r for sc in scenarios for r in run_episodes(agent, sc, seeds, args.estimator, args.obs_mode)]
         with threads_limited(1):  # a few environments per cell: threads would cost more than they give
             for c in controllers:
