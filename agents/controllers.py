@@ -26,6 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from abs_env import decode_obs
+from abs_env.road import SURFACE_NAMES, SURFACES
+from abs_env.tires import get_tire
 from abs_env.vehicle import VehicleParams
 from abs_env.vehicle.params import GRAVITY
 
@@ -48,6 +50,19 @@ def _check(name: str, value, lo: float, hi: float, unit: str = "", inf_ok: bool 
 
 
 _TRANSFER_SIGN = np.array([-1.0, -1.0, 1.0, 1.0])  # longitudinal load transfer: front off, rear on
+
+
+def _peak_table() -> tuple[np.ndarray, np.ndarray]:
+    """The default (STI) tyre's pure-braking peak on each named surface: peak friction (ascending)
+    and the slip (> 0) where it lies, the curve a surface-following set-point reads."""
+    tire = get_tire("sti")
+    load = float(_P.static_wheel_loads.mean())
+    peaks = sorted((float(tire.peak(load, mu, SURFACE_NAMES.index(name))[1]),
+                    -float(tire.peak(load, mu, SURFACE_NAMES.index(name))[0])) for name, mu in SURFACES.items())
+    return np.array([p[0] for p in peaks]), np.array([p[1] for p in peaks])
+
+
+PEAK_MU, PEAK_SLIP = _peak_table()
 
 
 def _wheel_loads(ax: float) -> np.ndarray:
@@ -249,6 +264,9 @@ class _SlipLoop:
     """
 
     target_slip: float = 0.12
+    follow_surface: bool = True
+    peak_margin: float = 0.01
+    surface_window: float = 0.1
     cutoff_speed: float = 2.0
     radius: float = _P.wheel_radius
     inertia: float = _P.wheel_inertia
@@ -259,12 +277,34 @@ class _SlipLoop:
 
     def __post_init__(self) -> None:
         self.target_slip = _check("target_slip", self.target_slip, 0.01, 0.5)
+        if not isinstance(self.follow_surface, (bool, np.bool_)):
+            raise ValueError(f"follow_surface must be True or False, got {self.follow_surface!r}")
+        self.peak_margin = _check("peak_margin", self.peak_margin, 0.0, 0.2)
+        self.surface_window = _check("surface_window", self.surface_window, 0.001, 10.0, "s")
         self.cutoff_speed = _check("cutoff_speed", self.cutoff_speed, 0.0, 20.0, "m/s")
         self.radius = _check("radius", self.radius, 0.1, 1.0, "m")
         self.inertia = _check("inertia", self.inertia, 0.1, 20.0, "kg m²")
         self.dt = _check("dt", self.dt, *DT_RANGE, "s")
         self.yaw = YawControl(self.k_heading, self.k_rate, dt=self.dt)
         self.probe = SpeedProbe(self.probe_after, dt=self.dt)
+        self.reset()
+
+    def reset(self) -> None:
+        self.yaw.reset()
+        self.probe.reset()
+        self.friction = np.zeros(4)  # filtered friction use F̂x / Fz per wheel
+
+    def set_point(self, obs: dict) -> np.ndarray | float:
+        """The slip set-point (4,) of this period: ``target_slip``, or, following the surface, the
+        peak slip of the tyre curve whose peak friction is the wheel's filtered friction use
+        μ̂ = F̂x / Fz (time constant ``surface_window``), plus ``peak_margin`` (beyond the peak the
+        curve falls more slowly than before it), never below ``target_slip``. At the peak μ̂ is
+        the surface's peak friction; below it μ̂ is lower and the set-point is ``target_slip``."""
+        if not self.follow_surface:
+            return self.target_slip
+        friction = np.abs(np.asarray(obs["Fx"], dtype=float)) / _wheel_loads(float(obs["ax"]))
+        self.friction += self.dt / (self.dt + self.surface_window) * (friction - self.friction)
+        return np.maximum(np.interp(self.friction, PEAK_MU, PEAK_SLIP) + self.peak_margin, self.target_slip)
 
     def scale(self, obs: dict) -> float:
         """Torque per unit slip rate, Iw v / R (N m s), at the observed speed."""
@@ -298,11 +338,10 @@ class FeedbackLinearisation(Controller):
         self.loop = _SlipLoop(target_slip=target_slip, **loop)
 
     def reset(self) -> None:
-        self.loop.yaw.reset()
-        self.loop.probe.reset()
+        self.loop.reset()
 
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        error = self.loop.target_slip - np.asarray(obs["slip"])
+        error = self.loop.set_point(obs) - np.asarray(obs["slip"])
         torque = self.loop.radius * np.asarray(obs["Fx"]) + self.loop.scale(obs) * self.k * error
         return self.loop.limit(obs, torque)
 
@@ -326,12 +365,11 @@ class PISlip(Controller):
 
     def reset(self) -> None:
         self.integral = np.zeros(4)
-        self.loop.yaw.reset()
-        self.loop.probe.reset()
+        self.loop.reset()
 
     def target(self, obs: dict[str, np.ndarray]) -> np.ndarray | float:
         """The slip set-point of this period (4,) or scalar."""
-        return self.loop.target_slip
+        return self.loop.set_point(obs)
 
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         error = self.target(obs) - np.asarray(obs["slip"])
@@ -431,11 +469,10 @@ class SlidingMode(Controller):
         self.loop = _SlipLoop(target_slip=target_slip, **loop)
 
     def reset(self) -> None:
-        self.loop.yaw.reset()
-        self.loop.probe.reset()
+        self.loop.reset()
 
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        s = (self.loop.target_slip - np.asarray(obs["slip"])) / self.phi
+        s = (self.loop.set_point(obs) - np.asarray(obs["slip"])) / self.phi
         torque = self.loop.radius * np.asarray(obs["Fx"]) + self.loop.scale(obs) * self.eta * np.clip(s, -1.0, 1.0)
         return self.loop.limit(obs, torque)
 

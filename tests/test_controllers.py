@@ -346,6 +346,12 @@ def test_every_parameter_is_range_checked(name, key):
     """NaN, inf, out-of-range values, bools and non-numbers raise ValueError naming the parameter
     and its range; the default lies inside that range (and passes when given explicitly)."""
     default = controller_parameters(name)[key]
+    if isinstance(default, bool):  # a switch: True or False, nothing else
+        for value in (float("nan"), 1, "True", None):
+            with pytest.raises(ValueError, match=rf"^{key} must be True or False"):
+                make_controller(name, **{key: value})
+        make_controller(name, **{key: not default})
+        return
     for value in _out_of_range_values(key):
         with pytest.raises(ValueError, match=rf"^{key} must be a number in \[") as err:
             make_controller(name, **{key: value})
