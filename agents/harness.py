@@ -171,7 +171,9 @@ def compare(controllers: Sequence[str], estimators: Sequence[str], obs_modes: Se
         if controller not in traces:  # its trace cell ran before --resume: run its first seed again
             traces[controller] = run_cell(controller, *first, seeds[:1], trace=True)[1]
     rows = _read_csv(csv_path)
-    (out_dir / "results.md").write_text(markdown(rows))
+    report = target_report(rows)
+    report = f"\n## Against the controller targets\n\n{report}" if report else ""
+    (out_dir / "results.md").write_text(markdown(rows) + report)
     _plot_efficiency(rows, out_dir / "efficiency.png")
     _plot_traces(traces, scenarios[0], seeds[0], out_dir / "traces.png")
     return out_dir
@@ -274,6 +276,45 @@ def markdown(rows: list[dict]) -> str:
     lines += ["", "Worst (max) over the seeds: lock_time (any wheel λ > 0.9 above 3 m/s), max_sideslip, "
               "heading_change (absolute) and lateral_deviation.", LEGEND_UNSTABLE]
     return "\n".join(lines) + "\n"
+
+
+CONTINUOUS = ("pi_slip", "sliding_mode", "feedback_linearisation", "extremum_seeking")
+TARGETS = {  # scenario: (best continuous classical controller, rule_based), mean efficiency over the seeds
+    **{name: (0.97, 0.90) for name in ("straight_dry", "straight_wet", "straight_snow", "straight_ice")},
+    "mu_jump_high_low": (0.95, 0.85), "mu_jump_low_high": (0.95, 0.85),
+    "braking_in_turn": (0.93, 0.85), "split_mu": (0.93, 0.85), "random": (0.95, 0.85),
+}
+"""Efficiency floors of the classical controllers, estimator-fed (SR-EKF, default sensors); a cell meets its
+floor only if every seed is stable as well."""
+
+
+def target_report(rows: list[dict], estimator: str = "srekf", obs_mode: str = "estimated") -> str:
+    """Markdown table of the TARGETS met or missed by the rows: per scenario the best continuous controller
+    (highest mean efficiency among CONTINUOUS, an unstable run counted as 0) and rule_based, each with its
+    mean, bootstrap interval, unstable runs, the floor and whether it is met. Empty if no row applies."""
+    rows = [r for r in rows if r["estimator"] == estimator and r["obs_mode"] == obs_mode]
+    s = summary([{**r, "efficiency": 0.0 if r.get("unstable", 0.0) > 0.5 else r["efficiency"]} for r in rows])
+    lines = []
+    for scenario, floors in TARGETS.items():
+        cells = []
+        for names, floor in ((CONTINUOUS, floors[0]), (("rule_based",), floors[1])):
+            found = [(s[key]["efficiency"], name, s[key]) for name in names
+                     if (key := (name, estimator, obs_mode, scenario)) in s]
+            if not found:
+                cells.append("– | – | – | –")
+                continue
+            mean, name, v = max(found, key=lambda f: f[0])
+            met = mean >= floor and v["unstable"] == 0
+            cells.append(f"{name} | {mean:.3f} [{v['efficiency_low']:.3f}, {v['efficiency_high']:.3f}], "
+                         f"{v['unstable']}/{v['runs']} unstable | {floor:.2f} | {'met' if met else '**missed**'}")
+        if any(c != "– | – | – | –" for c in cells):
+            lines.append(f"| {scenario} | " + " | ".join(cells) + " |")
+    if not lines:
+        return ""
+    head = ["| scenario | best continuous | efficiency | floor | | rule-based | efficiency | floor | |",
+            "|---|---|---:|---:|---|---|---:|---:|---|"]
+    return "\n".join(head + lines + ["", f"Estimator-fed ({estimator}, {obs_mode}); an unstable run counts as "
+                                      "efficiency 0 and fails its cell."]) + "\n"
 
 
 def _colours(n: int) -> list:

@@ -229,3 +229,17 @@ def test_each_environment_gets_a_controller_at_the_control_period(monkeypatch):
     harness.run_cell("pi_slip", "srekf", "estimated", "straight_ice", [0, 1])
     assert made == [("pi_slip", {"dt": harness.CONTROL_DT})] * 2
     assert env["control_dt"] == harness.CONTROL_DT == 0.01
+
+
+def test_target_report_picks_the_best_continuous_controller_and_fails_unstable_cells():
+    rows = [_row("pi_slip", "straight_dry", s, efficiency=0.975) for s in range(2)]
+    rows += [_row("sliding_mode", "straight_dry", s, efficiency=0.99, unstable=float(s == 1)) for s in range(2)]
+    rows += [_row("rule_based", "straight_dry", s, efficiency=0.91) for s in range(2)]
+    rows += [_row("rule_based", "split_mu", s, efficiency=0.80) for s in range(2)]
+    report = harness.target_report(rows)
+    dry = next(line for line in report.splitlines() if line.startswith("| straight_dry"))
+    assert "pi_slip | 0.975" in dry and "0/2 unstable | 0.97 | met" in dry  # sliding_mode: 0.495 with its spin
+    assert "rule_based | 0.910" in dry and dry.endswith("| 0.90 | met |")
+    split = next(line for line in report.splitlines() if line.startswith("| split_mu"))
+    assert split.startswith("| split_mu | – | – | – | – | rule_based | 0.800") and "**missed**" in split
+    assert harness.target_report([_row("no_abs", "straight_dry")]) == ""
