@@ -245,8 +245,8 @@ def summary(rows: list[dict]) -> dict[tuple, dict[str, float]]:
 
 
 def markdown(rows: list[dict]) -> str:
-    """Two tables: mean efficiency [95 % interval] per series and scenario, unstable cells marked; then the
-    worst lock time, sideslip, heading change and lateral deviation per series and scenario."""
+    """Two tables, a row per series and a column per scenario: mean efficiency [95 % interval], unstable cells
+    marked; then the worst lock time · sideslip · heading change · lateral deviation and the unstable runs."""
     s = summary(rows)
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
     series = list(dict.fromkeys((r["controller"], r["estimator"], r["obs_mode"]) for r in rows))
@@ -262,19 +262,22 @@ def markdown(rows: list[dict]) -> str:
     lines += [f"| {' | '.join(key)} | " + " | ".join(efficiency(s.get((*key, sc))) for sc in scenarios) + " |"
               for key in series]
     runs = ", ".join(map(str, sorted({v["runs"] for v in s.values()})))
+
+    def worst(v: dict | None) -> str:
+        if v is None:
+            return "–"
+        mark = f" {UNSTABLE} {v['unstable']}/{v['runs']}" if v["unstable"] else ""
+        return " · ".join(f"{v[k]:.{d}f}" for k, d in zip(WORST_KEYS, (2, 3, 3, 2))) + mark
+
     lines += ["", f"Mean efficiency (ideal / stopping distance) over {runs} seeds; in brackets its 95 % percentile "
               "bootstrap interval over the seeds (2000 resamples).", LEGEND_UNSTABLE, "",
-              "| controller | estimator | obs_mode | scenario | lock_time [s] | max_sideslip [rad] "
-              "| heading_change [rad] | lateral_deviation [m] | unstable runs |",
-              "|---|---|---|---|---:|---:|---:|---:|---:|"]
-    for key in series:
-        for sc in scenarios:
-            if (v := s.get((*key, sc))) is not None:
-                worst = " | ".join(f"{v[k]:.3f}" for k in WORST_KEYS)
-                mark = f" {UNSTABLE}" if v["unstable"] else ""
-                lines.append(f"| {' | '.join(key)} | {sc} | {worst} | {v['unstable']}/{v['runs']}{mark} |")
-    lines += ["", "Worst (max) over the seeds: lock_time (any wheel λ > 0.9 above 3 m/s), max_sideslip, "
-              "heading_change (absolute) and lateral_deviation.", LEGEND_UNSTABLE]
+              "| controller | estimator | obs_mode | " + " | ".join(scenarios) + " |",
+              "|---|---|---|" + "---:|" * len(scenarios)]
+    lines += [f"| {' | '.join(key)} | " + " | ".join(worst(s.get((*key, sc))) for sc in scenarios) + " |"
+              for key in series]
+    lines += ["", "Worst over the seeds: lock_time (s, any wheel λ > 0.9 above 3 m/s) · max_sideslip (rad) · "
+              "heading_change (rad, absolute) · lateral_deviation (m); after the mark, the unstable runs.",
+              LEGEND_UNSTABLE]
     return "\n".join(lines) + "\n"
 
 

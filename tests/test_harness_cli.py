@@ -137,7 +137,7 @@ def test_evaluate_takes_the_seed_forms_and_tabulates(tmp_path, monkeypatch, caps
                      "--out", str(tmp_path)])
     assert [c[4] for c in fake.calls] == [(3, 7, 8), (3, 7, 8)]
     out = capsys.readouterr().out
-    assert "| rl | srekf | estimated | 0.960 [" in out and "| no_abs | srekf | estimated | straight_ice |" in out
+    assert "| rl | srekf | estimated | 0.960 [" in out and "| no_abs | srekf | estimated | 0.00 · " in out
     with pytest.raises(SystemExit):
         rl_cli.evaluate(["--seeds", "3-1"])
     assert "--seeds '3-1': reversed range" in capsys.readouterr().err
@@ -205,8 +205,8 @@ def test_markdown_marks_unstable_cells_and_explains_the_mark():
     table = harness.markdown(rows)
     assert "| no_abs | srekf | estimated | 0.800 [0.800, 0.800] ⚠ | 0.800 [0.800, 0.800] ⚠ |" in table
     assert "| pi_slip | srekf | estimated | 0.955 [0.950, 0.960] | " in table
-    assert "| no_abs | srekf | estimated | straight_ice | 2.000 | 0.000 | 0.000 | 0.000 | 2/2 ⚠ |" in table
-    assert "| pi_slip | srekf | estimated | straight_dry | 0.000 | 0.000 | 0.000 | 0.000 | 0/2 |" in table
+    assert "| no_abs | srekf | estimated | 2.00 · 0.000 · 0.000 · 0.00 ⚠ 2/2 | 2.00 · 0.000 · 0.000 · 0.00 ⚠ 2/2 |" in table
+    assert "| pi_slip | srekf | estimated | 0.00 · 0.000 · 0.000 · 0.00 | 0.00 · 0.000 · 0.000 · 0.00 |" in table
     assert table.count("⚠ unstable: at least one seed locks a wheel > 0.1 s, max_sideslip > 0.15 rad, "
                        "or leaves its lane.") == 2
     assert "95 % percentile bootstrap interval" in table
