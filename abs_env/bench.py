@@ -1,4 +1,4 @@
-"""Performance benchmarks: ``python -m abs_env.bench plant|estimator|env|rl`` (or ``abs-env bench ...``).
+"""Performance benchmarks: ``python -m abs_env.bench plant|estimator|env|rl|threads`` (or ``abs-env bench ...``).
 
 Timings are medians over repeated runs on a warm (compiled) kernel; the machine is shared,
 so compare numbers from one run only. Every run ends with the machine's speed before and after
@@ -8,7 +8,12 @@ it (:func:`python_loop_s`).
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
+import subprocess
+import sys
 import time
+from typing import Iterator
 
 import numba
 import numpy as np
@@ -97,9 +102,6 @@ def _env_rate(env, steps: int, repeats: int, vector: bool) -> float:
 
 def bench_env(repeats: int = 5, vector_envs: int = 1024, sync_envs: int = 16) -> list[dict]:
     """Throughput of gym.make, the native vector env and SyncVectorEnv, and first-step latency."""
-    import os
-    import subprocess
-    import sys
     import tempfile
 
     import gymnasium as gym
@@ -132,7 +134,61 @@ def format_env(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-TARGETS = ("plant", "estimator", "env", "rl")
+BUSY_LOOP = "import time\nend = time.monotonic() + {limit}\nwhile time.monotonic() < end:\n    pass"
+
+
+@contextlib.contextmanager
+def busy_processes(count: int, limit_s: float = 600.0) -> Iterator[list[subprocess.Popen]]:
+    """``count`` child processes that each spin a CPU core until the block ends; each also stops
+    by itself after ``limit_s`` seconds, should this process die without stopping it."""
+    procs: list[subprocess.Popen] = []
+    try:
+        for _ in range(count):
+            procs.append(subprocess.Popen([sys.executable, "-c", BUSY_LOOP.format(limit=float(limit_s))]))
+        yield procs
+    finally:
+        for proc in procs:
+            proc.kill()
+        for proc in procs:
+            proc.wait()
+
+
+def bench_threads(steps: int = 2000, repeats: int = 7, busy: int = 2) -> list[dict]:
+    """A ``gym.make`` env's steps/s with numba's default thread count and with one thread,
+    alternating, while ``busy`` busy-loop processes load the machine (target: ratio >= 0.8)."""
+    import gymnasium as gym
+
+    import abs_env
+
+    default = numba.config.NUMBA_NUM_THREADS
+    env = gym.make(abs_env.ENV_ID)
+    _env_rate(env, 50, 1, vector=False)  # compile
+    rates: dict[int, list[float]] = {default: [], 1: []}
+    previous = numba.get_num_threads()
+    try:
+        with busy_processes(busy):
+            for _ in range(repeats):
+                for threads in rates:
+                    numba.set_num_threads(threads)
+                    rates[threads].append(_env_rate(env, steps, 1, vector=False))
+    finally:
+        numba.set_num_threads(previous)
+        env.close()
+    fast, one = (float(np.median(rates[t])) for t in (default, 1))
+    return [{"what": f"gym.make env, {default} numba threads (the default)", "value": fast, "unit": "steps/s"},
+            {"what": "gym.make env, 1 numba thread", "value": one, "unit": "steps/s"},
+            {"what": "default threads / 1 thread (target >= 0.8)", "value": fast / one, "unit": "x"},
+            {"what": "busy-loop processes beside it", "value": busy, "unit": "processes"}]
+
+
+def format_threads(rows: list[dict]) -> str:
+    lines = [f"Threads under load ({os.cpu_count()} cores; medians, the two settings alternating)", "",
+             "| what | value | unit |", "|---|---:|---|"]
+    lines += [f"| {r['what']} | {r['value']:.4g} | {r['unit']} |" for r in rows]
+    return "\n".join(lines)
+
+
+TARGETS = ("plant", "estimator", "env", "rl", "threads")
 
 
 def python_loop_s(count: int = 10**7) -> float:
@@ -151,9 +207,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--split", action="store_true",
                         help="estimator: also time the parts of a one-vehicle step (fastest of 25 blocks)")
+    parser.add_argument("--busy", type=int, default=2, help="threads: busy-loop processes beside the env")
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error("--repeats must be >= 1")
+    if args.busy < 0:
+        parser.error("--busy must be >= 0")
     before = python_loop_s()
     if args.target == "plant":
         print(format_plant(bench_plant(repeats=args.repeats)))
@@ -170,6 +229,8 @@ def main(argv: list[str] | None = None) -> None:
         print(flops.markdown(flops.table()))
     elif args.target == "env":
         print(format_env(bench_env(repeats=args.repeats)))
+    elif args.target == "threads":
+        print(format_threads(bench_threads(repeats=args.repeats, busy=args.busy)))
     elif args.target == "rl":
         from agents.bench_rl import bench_rl, format_rl
 

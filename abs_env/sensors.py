@@ -16,7 +16,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numba import njit, prange
 
-from abs_env.parallel import thread_chunks
+from abs_env.parallel import run_batch
 
 CHANNELS = ("ax", "ay", "r", "omega_fl", "omega_fr", "omega_rl", "omega_rr", "steer",
             "brake_fl", "brake_fr", "brake_rl", "brake_rr")
@@ -149,11 +149,7 @@ class Sensors:
                 truth["omega"], truth["steer"], truth["brake_torque"], self._bias, self._sigma, self._scale,
                 self._fresh, self._last, self._delayed, self._stuck, c.brake_relative_sigma, c.wheel_speed_quantum,
                 c.steer_quantum, f.spike, f.spike_size, f.dropout, f.stuck_time, f.latency, out)
-        chunks = thread_chunks(len(idx))
-        if chunks == 1:
-            _measure_range(0, len(idx), *args)
-        else:
-            _measure_chunks(chunks, *args)
+        run_batch(_measure_range, _measure_chunks, len(idx), *args)
         return out
 
 

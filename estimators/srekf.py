@@ -230,7 +230,7 @@ def scratch_arrays(N: int, p: int, dtype, prm: np.ndarray) -> tuple:
     if N < LANES_MIN_BATCH:
         arrays = (np.zeros((1, scratch_size(p)), dtype), np.zeros((1, REPORT_ROWS + 1)))
     else:
-        chunks = min(chunks_for(N), lanes.block_count(N))
+        chunks = lane_chunks(N)
         arrays = (np.zeros((chunks, lanes.workspace_size(N_STATE, p)), dtype),
                   np.zeros((chunks, 2 * N_STATE), lanes.INDEX_DTYPE),
                   np.zeros((chunks, REPORT_ROWS * lanes.LANES)))  # fmt: skip
@@ -266,26 +266,49 @@ def _step_one_by_one(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, rbuf):
 
 
 @njit(cache=True, **NO_REFCOUNT)
-def _step_in_lanes(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, ibuf, rbuf):
-    """:func:`_step_one_by_one` in lane blocks, over ``buf.shape[0]`` threads' chunks (1: on this thread);
-    the state in lane blocks (:func:`_run_lanes`), the number of vehicles that of the results."""
+def _lanes_check(Tb, Y, steer, scalars, vectors, inn, X, buf):
+    """The checks of :func:`_step_one_by_one` for a batch in lane blocks (the number of vehicles
+    that of the results): :data:`BAD_RESULTS`, :func:`_check_inputs`'s code, or 0."""
     N, p = inn.shape[0], inn.shape[1]
     fit = _results_fit(scalars, vectors, inn, N) and X.shape[0] == lanes.block_count(N)
     if not (fit and buf.shape[1] == lanes.workspace_size(N_STATE, p)):
         return BAD_RESULTS
-    bad = _check_inputs(Tb, Y, steer, N)
-    res = (scalars, vectors, inn)
-    if bad == 0 and buf.shape[0] == 1:
-        _run_lanes(0, N, X, S, Tb, Y, steer, prm, p, res, buf[0], ibuf[0], rbuf[0])
-    elif bad == 0:
-        _run_parallel(N, X, S, Tb, Y, steer, prm, p, res, buf, ibuf, rbuf)
+    return _check_inputs(Tb, Y, steer, N)
+
+
+@njit(cache=True, **NO_REFCOUNT)
+def _step_in_lanes(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, ibuf, rbuf):
+    """:func:`_step_one_by_one` in lane blocks on this thread (:func:`_lanes_check`, :func:`_run_lanes`)."""
+    bad = _lanes_check(Tb, Y, steer, scalars, vectors, inn, X, buf)
+    if bad == 0:
+        _run_lanes(0, inn.shape[0], X, S, Tb, Y, steer, prm, inn.shape[1], (scalars, vectors, inn), buf[0], ibuf[0],
+                   rbuf[0])
     return bad
+
+
+@njit(cache=True, **NO_REFCOUNT)
+def _step_in_lanes_threaded(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, ibuf, rbuf):
+    """:func:`_step_in_lanes` over ``buf.shape[0]`` threads' chunks (:func:`_run_parallel`)."""
+    bad = _lanes_check(Tb, Y, steer, scalars, vectors, inn, X, buf)
+    if bad == 0:
+        _run_parallel(inn.shape[0], X, S, Tb, Y, steer, prm, inn.shape[1], (scalars, vectors, inn), buf, ibuf, rbuf)
+    return bad
+
+
+def lane_chunks(N: int) -> int:
+    """Thread chunks of a batch of ``N`` in lane blocks: whole blocks, 1 (this thread) for a
+    single block or a batch below ``estimators.linalg.PARALLEL_MIN_BATCH``."""
+    blocks = lanes.block_count(N)
+    return 1 if blocks == 1 else min(chunks_for(N), blocks)
 
 
 def step_kernel(N: int):
     """The compiled step for a batch of ``N`` (separate entry points, so that a small batch never
-    compiles the lane kernels)."""
-    return _step_one_by_one if N < LANES_MIN_BATCH else _step_in_lanes
+    compiles the lane kernels, and one that runs on this thread never compiles, or starts the
+    threading layer of, the parallel kernel)."""
+    if N < LANES_MIN_BATCH:
+        return _step_one_by_one
+    return _step_in_lanes if lane_chunks(N) == 1 else _step_in_lanes_threaded
 
 
 def compile_closed(kernel, args: tuple) -> None:

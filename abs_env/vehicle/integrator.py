@@ -11,6 +11,7 @@ import math
 
 from numba import njit, prange
 
+from abs_env.parallel import run_batch
 from abs_env.road import rule_under
 from abs_env.steering import wheel_angle_commands
 from abs_env.vehicle import layout as L
@@ -74,15 +75,31 @@ def _advance_one(s, t, brake_cmd, steer, drive, rules, count, p, model, tp, dt, 
     return t
 
 
+@njit(cache=True)
+def _advance_range(lo, hi, S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, dt, substeps, K, WK, MU, SURF,
+                   RULE, SC):
+    """Advance vehicles lo:hi by `substeps` RK4 steps of dt seconds (arguments as :func:`advance_batch`)."""
+    for n in range(lo, hi):
+        T[n] = _advance_one(S[n], T[n], brake_cmd[n], steer[n], drive[n], rules[n], counts[n], p[n], model, tp,
+                            dt, substeps, K[n], WK[n], MU[n], SURF[n], RULE[n], SC[n])
+
+
 @njit(cache=True, parallel=True)
+def _advance_chunks(chunks, S, *args):
+    """:func:`_advance_range` over `chunks` chunks of the batch, on numba's threads."""
+    N = S.shape[0]
+    for c in prange(chunks):
+        _advance_range(c * N // chunks, (c + 1) * N // chunks, S, *args)
+
+
 def advance_batch(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, dt, substeps, K, WK, MU, SURF, RULE, SC):
-    """Advance every vehicle by `substeps` RK4 steps of dt seconds (threads over vehicles).
+    """Advance every vehicle by `substeps` RK4 steps of dt seconds (threads over vehicles for a
+    large batch, :func:`abs_env.parallel.run_batch`).
 
     p: (N, NP) parameters; K: (N, 5, NS) RK4 stage scratch; WK, MU, SURF, RULE, SC: per-vehicle scratch.
     """
-    for n in prange(S.shape[0]):
-        T[n] = _advance_one(S[n], T[n], brake_cmd[n], steer[n], drive[n], rules[n], counts[n], p[n], model, tp,
-                            dt, substeps, K[n], WK[n], MU[n], SURF[n], RULE[n], SC[n])
+    run_batch(_advance_range, _advance_chunks, S.shape[0], S, T, brake_cmd, steer, drive, rules, counts, p, model, tp,
+              dt, substeps, K, WK, MU, SURF, RULE, SC)
 
 
 @njit(cache=True)
@@ -100,9 +117,24 @@ def evaluate(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, DS, WK,
         _evaluate_one(n, S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, DS, WK, MU, SURF, RULE, SC)
 
 
-@njit(cache=True, parallel=True)
-def evaluate_truth(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, DS, WK, MU, SURF, RULE, SC, out):
-    """:func:`evaluate`, then the public truth packed into out (N, outputs.NT); threads over vehicles."""
-    for n in prange(S.shape[0]):
+@njit(cache=True)
+def _truth_range(lo, hi, S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, DS, WK, MU, SURF, RULE, SC, out):
+    """:func:`_evaluate_one`, then the public truth packed into out, for vehicles lo:hi."""
+    for n in range(lo, hi):
         _evaluate_one(n, S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, DS, WK, MU, SURF, RULE, SC)
         pack_one(n, S, DS, WK, T, MU, SURF, RULE, p, out)
+
+
+@njit(cache=True, parallel=True)
+def _truth_chunks(chunks, S, *args):
+    """:func:`_truth_range` over `chunks` chunks of the batch, on numba's threads."""
+    N = S.shape[0]
+    for c in prange(chunks):
+        _truth_range(c * N // chunks, (c + 1) * N // chunks, S, *args)
+
+
+def evaluate_truth(S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, DS, WK, MU, SURF, RULE, SC, out):
+    """:func:`evaluate`, then the public truth packed into out (N, outputs.NT); threads over the
+    vehicles of a large batch (:func:`abs_env.parallel.run_batch`)."""
+    run_batch(_truth_range, _truth_chunks, S.shape[0], S, T, brake_cmd, steer, drive, rules, counts, p, model, tp, DS,
+              WK, MU, SURF, RULE, SC, out)
