@@ -1,7 +1,10 @@
 """abs-env: a Gymnasium environment for anti-lock braking research.
 
 Importing the package registers ``abs_env/ABS-v0`` (single env ``abs_env.env:ABSEnv``, native
-vector env ``abs_env.vector:ABSVectorEnv``). The truth plant is ``abs_env.vehicle``.
+vector env ``abs_env.vector:ABSVectorEnv``) and ``abs_env/ABS-v1``, the same core with the
+learning interface of ``abs_env.interface`` (single env ``abs_env.env:make_v1``, an
+``ABSEnvV1`` in ``TimeLimit``; native vector env ``abs_env.vector:ABSVectorEnvV1``; the design and
+its measurements: docs/env_card.md). The truth plant is ``abs_env.vehicle``.
 """
 
 import gymnasium as _gym
@@ -9,6 +12,7 @@ import gymnasium as _gym
 from abs_env.observation import decode_obs
 
 ENV_ID = "abs_env/ABS-v0"
+ENV_ID_V1 = "abs_env/ABS-v1"
 
 if ENV_ID not in _gym.registry:
     _gym.register(
@@ -17,8 +21,15 @@ if ENV_ID not in _gym.registry:
         vector_entry_point="abs_env.vector:ABSVectorEnv",
         max_episode_steps=None,  # the scenario sets the episode length (the env truncates itself)
     )
+if ENV_ID_V1 not in _gym.registry:
+    _gym.register(
+        id=ENV_ID_V1,
+        entry_point="abs_env.env:make_v1",  # adds TimeLimit at the scenario's longest episode
+        vector_entry_point="abs_env.vector:ABSVectorEnvV1",
+        max_episode_steps=None,  # depends on the scenario and control_dt: set by make_v1 (env.spec.max_episode_steps)
+    )
 
-__all__ = ["ENV_ID", "decode_obs"]
+__all__ = ["ENV_ID", "ENV_ID_V1", "decode_obs"]
 
 
 def __getattr__(name: str):

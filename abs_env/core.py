@@ -9,16 +9,18 @@ unless ``obs_mode="true"``.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 from typing import Union
 
 import numpy as np
 
 from abs_env import core_kernels as K
+from abs_env import interface as I
 from abs_env import observation as O
 from abs_env.estimation import ESTIMATORS, make_estimator
 from abs_env import metrics as M
-from abs_env.scenarios import FULL, BrakeDemand, RandomScenario, Scenario, SteerProfile, get_scenario
+from abs_env.scenarios import FULL, BrakeDemand, RandomScenario, Scenario, SteerProfile, get_scenario, max_duration
 from abs_env.sensors import AX, BRAKE, NC, OMEGA, STEER, SensorConfig, SensorFaults, Sensors
 from abs_env.tires import TIRE_MODELS
 from abs_env.vehicle import GRAVITY, Vehicle, VehicleParams
@@ -27,6 +29,7 @@ from abs_env.vehicle.trim import steady_turn
 
 OBS_MODES = ("estimated", "measured", "true")
 ACTION_MODES = ("torque", "valve")
+V1_ACTION_MODES = ("fraction", "valve")  # ABS-v1: fraction of the driver's demand (abs_env.interface), or valves
 LOCK_SLIP = 0.9  # braking slip above which a wheel counts as locked (SPEC §8)
 MAX_DRAWS = 100  # redraws of a randomised start before reset gives up
 LOCK_SPEED = 3.0  # m/s: locks below this speed are neither penalised nor counted
@@ -78,6 +81,12 @@ def _peak_slip(tire, load: float, mu: float, surface: int) -> float:
     return float(tire.peak(load, mu, surface)[0])
 
 
+@functools.lru_cache(maxsize=1024)
+def _peak_mu(tire, load: float, mu: float, surface: int) -> float:
+    """Peak friction coefficient of the tire on a surface (ABS-v1's friction-use reward)."""
+    return float(tire.peak(load, mu, surface)[1])
+
+
 def _choice(name: str, value, valid) -> None:
     if value not in valid:
         raise ValueError(f"unknown {name} {value!r}; valid: {', '.join(map(str, valid))}")
@@ -90,7 +99,12 @@ def _number(name: str, value, lo: float, hi: float) -> float:
 
 
 class ABSCore:
-    """N environments advanced together; keyword arguments as :class:`abs_env.env.ABSEnv`."""
+    """N environments advanced together; keyword arguments as :class:`abs_env.env.ABSEnv`.
+
+    interface: "v0" (``ABS-v0``) or "v1" (``ABS-v1``: the action as a fraction of the driver's
+    demand, ``action_scale`` "log" or "linear", the observation features of ``OBS_SIZE_V1``, the
+    reward of ``abs_env.interface.RewardWeightsV1``); see ``abs_env.interface`` and docs/env_card.md.
+    """
 
     def __init__(
         self,
@@ -99,19 +113,33 @@ class ABSCore:
         tire: str = "sti",
         obs_mode: str = "estimated",
         estimator: str = "srekf",
-        action_mode: str = "torque",
+        action_mode: str | None = None,
         control_dt: float = 0.01,
         physics_dt: float = 0.001,
         noise_scale: float = 1.0,
         sensor_faults: Union[dict, SensorFaults, None] = None,
         reward_weights: Union[dict, RewardWeights, None] = None,
         vehicle_params: VehicleParams | None = None,
+        interface: str = "v0",
+        action_scale: str | None = None,
     ) -> None:
         self.scenario = get_scenario(scenario)
+        _choice("interface", interface, I.INTERFACES)
+        self.interface = interface
+        self.v1 = v1 = interface == "v1"
+        if action_mode is None:
+            action_mode = "fraction" if v1 else "torque"
         _choice("tire", tire, TIRE_MODELS)
         _choice("obs_mode", obs_mode, OBS_MODES)
         _choice("estimator", estimator, ESTIMATORS)
-        _choice("action_mode", action_mode, ACTION_MODES)
+        _choice("action_mode", action_mode, V1_ACTION_MODES if v1 else ACTION_MODES)
+        if v1:
+            self.action_scale = "log" if action_scale is None else action_scale
+            _choice("action_scale", self.action_scale, I.ACTION_SCALES)
+        elif action_scale is not None:
+            raise ValueError("action_scale is an abs_env/ABS-v1 option (ABS-v0 maps its action linearly to [0, T_max])")
+        else:
+            self.action_scale = None
         physics_dt = _number("physics_dt", physics_dt, 1e-4, 5e-3)
         control_dt = _number("control_dt", control_dt, 0.001, 0.02)
         substeps = round(control_dt / physics_dt)
@@ -122,7 +150,7 @@ class ABSCore:
         self.estimator_name = estimator
         self.control_dt, self.substeps = control_dt, substeps
         self.noise_scale = _number("noise_scale", noise_scale, 0.0, 10.0)
-        self.weights = RewardWeights.from_value(reward_weights)
+        self.weights = (I.RewardWeightsV1 if v1 else RewardWeights).from_value(reward_weights)
         self.base_params = vehicle_params or VehicleParams.paper_sedan()
         self.car = Vehicle(self.base_params, tire=tire, num_vehicles=n, physics_dt=physics_dt)
         self.sensors = Sensors(n, SensorConfig(), SensorFaults.from_dict(sensor_faults))
@@ -133,7 +161,8 @@ class ABSCore:
         self._rule_peak_slip = np.zeros((n, 1))  # (N, rules): peak slip of each rule's surface
         self._understeer = fz[:2].sum() / (2 * c_alpha[0]) - fz[2:].sum() / (2 * c_alpha[2])  # rad per g
 
-        self.obs = np.zeros((n, O.OBS_SIZE), dtype=np.float32)
+        self.obs_size = O.OBS_SIZE_V1 if v1 else O.OBS_SIZE
+        self.obs = np.zeros((n, self.obs_size), dtype=np.float32)
         self.scenarios: list = [None] * n
         self.meas = np.zeros((n, NC))
         self.est: dict[str, np.ndarray] = self.estimator.current
@@ -160,6 +189,36 @@ class ABSCore:
         self._reward = np.zeros(n)
         self._terminated = np.zeros(n, dtype=bool)
         self._truncated = np.zeros(n, dtype=bool)
+        self.step_limit: int | None = None  # ABS-v1 vector env: truncate no later than this many steps
+        if v1:
+            p = self.base_params
+            self._log_range = I.LOG_RANGE if self.action_scale == "log" else 1.0
+            self._neutral = I.NEUTRAL_ACTION if action_mode == "fraction" else 0.0
+            self._rule_peak_mu = np.zeros((n, 1))  # (N, rules): peak friction of each rule's surface
+            self._heading_err = np.zeros(n)  # rad: integral of r - r_intended
+            self._bookkeeping_reward = np.zeros(n)  # the v0 reward the shared kernel computes, unused
+            self._transfer_per_ax = p.mass * p.cg_height / (2.0 * p.wheelbase)  # N per m/s² per wheel
+            self._fz_static = np.ascontiguousarray(p.static_wheel_loads, dtype=np.float64)
+
+    @property
+    def max_episode_steps(self) -> int:
+        """The longest episode (control steps) the scenario can produce (its longest duration / control_dt)."""
+        return max(1, int(round(max_duration(self.scenario) / self.control_dt)))
+
+    def scenario_info(self, i: int) -> dict:
+        """The scenario of env i's current episode (for ``info["scenario"]`` at reset): plain values."""
+        s = self.scenarios[i]
+        return {
+            "name": s.name,
+            "description": s.description,
+            "speed": float(s.speed),
+            "heading": float(s.heading),
+            "road": s.friction_map.describe(),
+            "turn_radius": math.inf if s.turn_radius is None else float(s.turn_radius),
+            "payload": float(s.payload),
+            "noise_scale": float(s.noise_scale) * self.noise_scale,
+            "duration": float(s.duration),
+        }
 
     # ------------------------------------------------------------------ driver
     def _driver(self, t: np.ndarray) -> None:
@@ -235,10 +294,20 @@ class ABSCore:
             if len(rows) > self._rule_peak_slip.shape[1]:
                 self._rule_peak_slip = np.pad(self._rule_peak_slip, ((0, 0), (0, len(rows) - self._rule_peak_slip.shape[1])))
             self._rule_peak_slip[i, : len(rows)] = [-_peak_slip(self.car.tire, self._mean_load, row[6], int(row[5])) for row in rows]
+            if self.v1:
+                if len(rows) > self._rule_peak_mu.shape[1]:
+                    self._rule_peak_mu = np.pad(self._rule_peak_mu, ((0, 0), (0, len(rows) - self._rule_peak_mu.shape[1])))
+                self._rule_peak_mu[i, : len(rows)] = [_peak_mu(self.car.tire, self._mean_load, row[6], int(row[5])) for row in rows]
             self._set_profiles(i, s)
         self._steps[idx] = 0
         self._max_steps[idx] = [max(1, int(round(s.duration / self.control_dt))) for s in scen]
+        if self.step_limit is not None:
+            self._max_steps[idx] = np.minimum(self._max_steps[idx], self.step_limit)
         self._action[idx] = 0.0
+        if self.v1:
+            self._action[idx] = self._neutral
+            self._normalised[idx] = self._neutral
+            self._heading_err[idx] = 0.0
         self._command[idx] = 0.0
         self.sensors.reset(rngs, idx, np.array([s.noise_scale for s in scen]) * self.noise_scale)
         truth = self.car.truth
@@ -260,8 +329,11 @@ class ABSCore:
         Returns rewards (N,), terminated (N,), truncated (N,) and the episode metrics of the
         environments whose episode ended (dict of (N,) arrays, 0 elsewhere; empty if none ended).
         """
-        K.brake_command(self.action_mode == "torque", action, self._normalised, self._command, self._demand,
-                        self._brake_max, self._passthrough, self.control_dt, VALVE_RATES)
+        if self.action_mode == "fraction":
+            K.brake_fraction(action, self._normalised, self._command, self._demand, self._passthrough, self._log_range)
+        else:
+            K.brake_command(self.action_mode == "torque", action, self._normalised, self._command, self._demand,
+                            self._brake_max, self._passthrough, self.control_dt, VALVE_RATES)
         self.car.step(self._command, self._steer, self.substeps)
         truth = self.car.truth
         self.truth = truth
@@ -272,8 +344,17 @@ class ABSCore:
         self._driver(truth["t"])
         self._observe(np.arange(self.num_envs), first=False)
         e, std, w, p = self.est, self.est["std"], self.weights, self.base_params
+        if self.v1:
+            K.reward_v1(
+                self._reward, self._acc, self._prev_dist, self._normalised, self._action, self._heading_err,
+                self._demand, self._steer, w.distance, w.utilisation, w.lock, w.yaw, w.heading, w.jerk,
+                self.control_dt, p.wheelbase, self._understeer, GRAVITY, p.wheel_radius, LOCK_SLIP, LOCK_SPEED,
+                self._rule_peak_mu, truth["rule"], truth["vx"], truth["r"], truth["slip"], truth["Fx"], truth["Fz"],
+                truth["distance"],
+            )
+            w = RewardWeights()  # the shared kernel's own (v0) reward goes to a scratch array
         K.reward_and_bookkeeping(
-            self._acc, self._reward, self._terminated, self._truncated, self._steps, self._max_steps,
+            self._acc, self._bookkeeping_reward if self.v1 else self._reward, self._terminated, self._truncated, self._steps, self._max_steps,
             self._prev_dist, self._prev_speed, self._normalised, self._action, self._demand, self._steer,
             w.distance, w.lock, w.yaw, w.jerk, self.control_dt, p.wheelbase, self._understeer, GRAVITY,
             LOCK_SLIP, LOCK_SPEED, M.STOP_SPEED, M.SIDESLIP_SPEED, self.estimator.has_covariance, self._rule_peak_slip, truth["rule"],
@@ -288,10 +369,13 @@ class ABSCore:
     # ------------------------------------------------------------------ observation
     def _observe(self, rows: np.ndarray, first: bool) -> None:
         t, e, p = self.truth, self.est, self.base_params
-        K.observe(self._mode, first, rows, self.obs, self._prev_wheel, self._wheel_scratch, self.control_dt,
+        K.observe(self._mode, first, rows, self.obs[:, : O.OBS_SIZE] if self.v1 else self.obs, self._prev_wheel, self._wheel_scratch, self.control_dt,
                   p.wheel_radius, p.wheel_inertia, t["slip"], t["Fx"], t["omega"], t["brake_torque"], t["vx"], t["vy"],
                   t["r"], t["ax"], t["ay"], t["steer"], self.meas, e["slip"], e["Fx"], e["omega"], e["vx"], e["vy"],
                   e["r"], self._demand)
+        if self.v1:
+            K.observe_v1(self._mode, rows, self.obs, self._normalised, t["Fx"], t["Fz"], self.meas, self._fz_static,
+                         self._transfer_per_ax, O.SCALES["Fx"])
 
     # ------------------------------------------------------------------ metrics
     def _metrics(self, done: np.ndarray) -> dict[str, np.ndarray]:

@@ -188,3 +188,82 @@ def _path_offset(x, y, heading, radius):
     cx = -radius * math.sin(heading)
     cy = radius * math.cos(heading)
     return abs(math.hypot(x - cx, y - cy) - abs(radius))
+
+
+# ---------------------------------------------------------------------- ABS-v1 (abs_env.interface)
+ACT0 = O.OBS_SIZE  # v1 observation: the last action (4), then Fx / Fz (4), after the v0 layout
+MU0 = O.OBS_SIZE + 4
+
+
+@njit(cache=True)
+def brake_fraction(action, normalised, command, demand, passthrough, log_range):
+    """v1 action in [-1, 1] (clipped) -> command = demand * f(a), N m (in `command`).
+
+    f = (K**u - 1) / (K - 1) with u = (a + 1) / 2 and K = log_range > 1; f = u for log_range <= 1.
+    a = +1 passes the demand exactly, a = -1 releases the brake. `normalised` receives the clipped action.
+    """
+    for n in range(action.shape[0]):
+        for i in range(4):
+            a = min(max(action[n, i], -1.0), 1.0)
+            normalised[n, i] = a
+            if a >= 1.0 or passthrough[n]:
+                command[n, i] = demand[n, i]
+                continue
+            u = 0.5 * (a + 1.0)
+            f = u if log_range <= 1.0 else (log_range**u - 1.0) / (log_range - 1.0)
+            command[n, i] = demand[n, i] * f
+
+
+@njit(cache=True)
+def observe_v1(mode, rows, obs, action, t_fx, t_fz, meas, fz_static, transfer_per_ax, fx_scale):
+    """The v1 features after the v0 layout (already written): the last action (on [-1, 1]) and
+    each wheel's friction use Fx / Fz. Estimated and measured modes: Fx of the observation and
+    Fz = static load + longitudinal transfer from the measured ax (at least 10 % of static); true
+    mode: the plant's Fx and Fz."""
+    for n in rows:
+        o = obs[n]
+        for i in range(4):
+            o[ACT0 + i] = action[n, i]
+            if mode == MODE_TRUE:
+                fx, fz = t_fx[n, i], t_fz[n, i]
+            else:
+                sign = -1.0 if i < 2 else 1.0
+                fx = o[FX0 + i] * fx_scale
+                fz = fz_static[i] + sign * transfer_per_ax * meas[n, 0]
+            fz = max(fz, 0.1 * fz_static[i])
+            o[MU0 + i] = min(max(fx / fz, -O.OBS_LIMIT), O.OBS_LIMIT)
+
+
+@njit(cache=True)
+def reward_v1(reward, acc, prev_dist, action, prev_action, heading_err, demand, steer,
+              w_dist, w_util, w_lock, w_yaw, w_heading, w_jerk, dt, wheelbase, understeer, g, rw,
+              lock_slip, lock_speed, peak_mu, rule, t_vx, t_r, t_slip, t_fx, t_fz, t_dist):
+    """ABS-v1 reward from truth (see ``abs_env.interface.RewardWeightsV1``); runs before
+    :func:`reward_and_bookkeeping`, which then updates prev_dist, prev_action and the accumulators.
+    heading_err (N,) integrates r - r_intended."""
+    for n in range(t_vx.shape[0]):
+        a = acc[n]
+        braking = not math.isnan(a[A_ONSET])
+        for i in range(4):
+            braking = braking or demand[n, i] > 0.0
+        moved = t_dist[n] - prev_dist[n] if braking else 0.0
+        vx = t_vx[n]
+        fast = vx > lock_speed
+        locked = 0
+        shortfall = 0.0
+        for i in range(4):
+            if fast and t_slip[n, i] > lock_slip:
+                locked += 1
+            if fast and braking:
+                target = min(peak_mu[n, rule[n, i]] * t_fz[n, i], demand[n, i] / rw)
+                if target > 1.0:  # N: below this the wheel is asked for no force
+                    shortfall += min(max(1.0 - t_fx[n, i] / target, 0.0), 1.0)
+        intended = vx * steer[n] / (wheelbase + understeer * vx * vx / g)
+        yaw_err = t_r[n] - intended
+        heading_err[n] += yaw_err * dt
+        jerk = 0.0
+        for i in range(4):
+            jerk += (action[n, i] - prev_action[n, i]) ** 2
+        t_ideal = 2.0 * a[A_IDEAL] / max(a[A_SPEED0], 0.1)
+        reward[n] = (-w_dist * moved / a[A_IDEAL] - w_util * 0.25 * shortfall * dt / t_ideal - w_lock * locked * dt
+                     - w_yaw * abs(yaw_err) * dt - w_heading * abs(heading_err[n]) * dt - w_jerk * jerk)

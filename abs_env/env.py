@@ -1,4 +1,6 @@
-"""``ABSEnv``: the single Gymnasium environment ``abs_env/ABS-v0`` (SPEC §6)."""
+"""``ABSEnv``: the single Gymnasium environment ``abs_env/ABS-v0`` (SPEC §6); ``ABSEnvV1``
+(made by :func:`make_v1`): ``abs_env/ABS-v1``, the same core with the learning interface of
+``abs_env.interface`` (docs/env_card.md)."""
 
 from __future__ import annotations
 
@@ -7,7 +9,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.wrappers import TimeLimit
 
+from abs_env import interface as I
 from abs_env import observation as O
 from abs_env.core import TRUE_KEYS, ABSCore
 
@@ -15,14 +19,16 @@ RENDER_MODES = ("rgb_array", "human")
 
 
 def action_space(action_mode: str) -> spaces.Space:
-    """torque: Box(-1, 1, (4,)) mapped to [0, T_max] per wheel; valve: dump/hold/build per wheel."""
-    if action_mode == "torque":
+    """torque: Box(-1, 1, (4,)) mapped to [0, T_max] per wheel; fraction (ABS-v1): Box(-1, 1, (4,)),
+    a fraction of the driver's demand; valve: dump/hold/build per wheel."""
+    if action_mode in ("torque", "fraction"):
         return spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
     return spaces.MultiDiscrete([3, 3, 3, 3])
 
 
-def observation_space() -> spaces.Box:
-    return spaces.Box(-O.OBS_LIMIT, O.OBS_LIMIT, shape=(O.OBS_SIZE,), dtype=np.float32)
+def observation_space(size: int = O.OBS_SIZE) -> spaces.Box:
+    """The flat observation Box: OBS_SIZE entries (ABS-v0) or the core's ``obs_size`` (OBS_SIZE_V1 for ABS-v1)."""
+    return spaces.Box(-O.OBS_LIMIT, O.OBS_LIMIT, shape=(size,), dtype=np.float32)
 
 
 def check_actions(actions: Any, action_mode: str, num: int) -> np.ndarray:
@@ -34,7 +40,7 @@ def check_actions(actions: Any, action_mode: str, num: int) -> np.ndarray:
     if a.shape not in ((num, 4),) + (((4,),) if num == 1 else ()):
         raise ValueError(f"action must have shape {(num, 4) if num > 1 else (4,)}, got {a.shape}")
     a = a.reshape(num, 4)
-    if action_mode == "torque":
+    if action_mode in ("torque", "fraction"):
         a = a.astype(np.float64)
         if not np.isfinite(a).all():
             raise ValueError("action contains NaN or inf")
@@ -74,13 +80,17 @@ class ABSEnv(gym.Env):
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 25}
 
+    interface = "v0"
+
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValueError(f"unknown render_mode {render_mode!r}; valid: {', '.join(RENDER_MODES)}")
-        self.core = ABSCore(1, **kwargs)
+        if "interface" in kwargs:
+            raise ValueError("interface is chosen by the environment id (abs_env/ABS-v0 or abs_env/ABS-v1)")
+        self.core = ABSCore(1, interface=self.interface, **kwargs)
         self.render_mode = render_mode
         self.action_space = action_space(self.core.action_mode)
-        self.observation_space = observation_space()
+        self.observation_space = observation_space(self.core.obs_size)
         self._renderer = None
         self._done = True
 
@@ -127,3 +137,37 @@ class ABSEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+class ABSEnvV1(ABSEnv):
+    """``abs_env/ABS-v1``: :class:`ABSEnv` with the learning interface of ``abs_env.interface``
+    (docs/env_card.md). Keyword arguments as ABSEnv, except: action_mode ``fraction`` (default: a
+    in [-1, 1] commands the fraction f(a) of the driver's demand, +1 passes it) or ``valve``;
+    action_scale ``log`` (default) or ``linear``; reward_weights keys of
+    :class:`abs_env.interface.RewardWeightsV1`. The observation appends the last action and each
+    wheel's Fx / Fz (``abs_env.observation.OBS_SIZE_V1``); ``reset`` accepts no options and returns
+    the episode's scenario in ``info["scenario"]``; ``metadata["render_fps"]`` is the control rate.
+    ``gym.make`` wraps it in ``TimeLimit(max_episode_steps)`` (:func:`make_v1`).
+    """
+
+    interface = "v1"
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 100.0}
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        super().__init__(render_mode=render_mode, **kwargs)
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.core.control_dt}
+        self.max_episode_steps = self.core.max_episode_steps
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        I.check_reset_options(options)
+        obs, info = super().reset(seed=seed, options=options)
+        info["scenario"] = self.core.scenario_info(0)
+        return obs, info
+
+
+def make_v1(**kwargs: Any) -> gym.Env:
+    """Entry point of ``abs_env/ABS-v1``: :class:`ABSEnvV1` in ``TimeLimit`` at its scenario's longest
+    episode, so that ``env.spec.max_episode_steps`` is set (the environment also truncates each
+    episode at its drawn scenario's own duration, which is never later)."""
+    env = ABSEnvV1(**kwargs)
+    return TimeLimit(env, env.max_episode_steps)

@@ -94,6 +94,15 @@ class FrictionMap:
         rows += [[self._KINDS[k], *args, *resolve_surface(s)] for k, args, s in self.rules]
         return np.array(rows, dtype=np.float64)
 
+    def describe(self) -> str:
+        """One line: the base surface, then each rule, e.g. ``dry_asphalt; snow where x >= 20 m``."""
+        def name(surface: Surface) -> str:
+            return surface if isinstance(surface, str) else f"mu {float(surface):g}"
+
+        where = {"x_ge": "x >= {0:g} m", "y_lt": "y < {0:g} m", "t_ge": "t >= {0:g} s",
+                 "rect": "{0:g} <= x < {1:g} m, {2:g} <= y < {3:g} m"}
+        return "; ".join([name(self.base)] + [f"{name(s)} where {where[k].format(*args)}" for k, args, s in self.rules])
+
     def surface_at(self, x: float, y: float, t: float = 0.0) -> tuple[int, float]:
         """(shape index, peak mu) under world point (x, y) at time t."""
         arr = self.to_array()

@@ -219,10 +219,20 @@ def get_scenario(scenario: Union[str, Scenario, RandomScenario]) -> Union[Scenar
 
 
 def max_duration(scenario: Union[Scenario, RandomScenario]) -> float:
-    """Longest episode the scenario can produce (s): for ``random``, its slowest draw."""
-    if isinstance(scenario, RandomScenario):
+    """Longest episode the scenario can produce (s): for ``random``, its slowest draw; for another
+    randomised scenario its ``max_duration`` (a number or a method) if it has one, else the longest
+    of its ``names`` (a mix of named scenarios), else 600 s, the longest any Scenario may last."""
+    if isinstance(scenario, Scenario):
+        return scenario.duration
+    own = getattr(scenario, "max_duration", None)
+    if own is not None:
+        return float(own() if callable(own) else own)
+    if type(scenario) is RandomScenario:
         return _stop_time(130 / 3.6, min(SURFACES.values()))
-    return scenario.duration
+    names = getattr(scenario, "names", None)
+    if names:
+        return max(max_duration(get_scenario(n)) for n in names)
+    return 600.0
 
 
 def describe() -> list[tuple[str, str]]:
