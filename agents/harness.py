@@ -367,7 +367,7 @@ def _plot_efficiency(rows: list[dict], path: Path) -> None:
     ax.set_xticklabels(scenarios, rotation=15)
     ax.set_ylabel("efficiency = ideal / stopping distance")
     ax.axhline(1.0, color="k", lw=0.6)
-    ax.set_ylim(0.0, 1.35)
+    ax.set_ylim(0.0, 1.1)
     ax.grid(axis="y", alpha=0.3)
     handles.append(Patch(facecolor="white", edgecolor="black", hatch="xx", label="unstable (any seed)"))
     ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
