@@ -1,5 +1,5 @@
-"""The ``abs-env`` command line: ``paper``, ``compare``, ``train``, ``evaluate``, ``bench``, ``validate``, ``params``,
-``scenarios``, ``tires``."""
+"""The ``abs-env`` command line: ``paper``, ``compare``, ``train``, ``evaluate``, ``bench``, ``bounds``, ``validate``,
+``params``, ``scenarios``, ``tires``."""
 
 from __future__ import annotations
 
@@ -38,6 +38,8 @@ def main(argv: list[str] | None = None) -> None:
                    add_help=False, allow_abbrev=False)
     sub.add_parser("bench", help="performance benchmarks (python -m abs_env.bench --help)", add_help=False,
                    allow_abbrev=False)
+    sub.add_parser("bounds", help="efficiency bounds from the plant's brake apply (abs-env bounds --help)",
+                   add_help=False, allow_abbrev=False)
     sub.add_parser("tires", help="peak mu, peak slip and stiffness per tire model and surface", add_help=False,
                    allow_abbrev=False)
     sub.add_parser("params", help="the plant's parameter table (VehicleParams.paper_sedan)", allow_abbrev=False)
@@ -54,6 +56,10 @@ def main(argv: list[str] | None = None) -> None:
         from abs_env.bench import main as bench_main
 
         bench_main(rest)
+    elif args.command == "bounds":
+        from agents.bounds import main as bounds_main
+
+        bounds_main(rest)
     elif args.command == "compare":
         from agents.harness import PRESETS, compare, parse_seeds
 

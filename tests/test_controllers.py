@@ -14,6 +14,7 @@ from abs_env.road import FrictionMap
 from abs_env.scenarios import REGISTRY, Scenario
 from abs_env.tires import get_tire
 from abs_env.vehicle import VehicleParams
+from agents.bounds import bound, measure_apply
 from agents.controllers import CLASSICAL, CONTROLLERS, NoABS, controller_parameters, make_controller
 
 
@@ -51,6 +52,20 @@ def test_slip_controllers_reach_the_actuation_bound_on_dry_asphalt():
     delayed = ideal_distance(REGISTRY["straight_dry"], get_tire("sti"), car, delay=car.brake_time_constant + 0.005)
     bound = m["ideal_distance"] / delayed
     assert 0.98 * bound <= m["efficiency"] <= 1.005 * bound
+
+
+def test_the_brake_apply_bounds_dry_asphalt_and_the_jump_to_snow():
+    """agents.bounds: truth-fed PI at the dry peak slip holds every tyre within 1 % of its peak after
+    the apply, so the plant's apply is the delay that makes the ideal stop as long; it exceeds the
+    lag plus half a control step. mu_jump_high_low starts with the same apply, and each metre lost on
+    dry asphalt costs mu_dry / mu_snow = 6 on snow: its delayed ideal is below the 0.95 asked, as
+    the dry stop is below the 0.97 asked."""
+    apply = measure_apply()
+    assert apply.friction_use > 0.99
+    assert VehicleParams.paper_sedan().brake_time_constant + 0.005 < apply.delay < 0.1
+    assert apply.efficiency < 0.97
+    assert bound("mu_jump_high_low", apply.delay) < 0.95
+    assert bound("straight_wet", apply.delay) > 0.97  # the same apply leaves wet asphalt's floor reachable
 
 
 def test_rule_based_abs_cycles_through_its_phases():
