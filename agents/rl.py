@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import pickle
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -61,6 +62,46 @@ def vecnormalize_beside(model_path: str | Path) -> Path:
     return model_path.with_name("vecnormalize.pkl")
 
 
+def vecnormalize_candidates(model_path: str | Path) -> list[Path]:
+    """Where the VecNormalize statistics of a model file may be, in the order searched: the file
+    of SB3 and ``abs-env train`` run folders (:func:`vecnormalize_beside`), then RL Zoo's
+    ``<run>/<env>/vecnormalize.pkl``, ``<env>`` being the model's name (the final model
+    ``<run>/<env>.zip``) or, in a run folder ``<env>_<N>``, its env part (``best_model.zip``, checkpoints)."""
+    model_path = Path(model_path)
+    run = model_path.parent
+    paths = [vecnormalize_beside(model_path), run / model_path.stem / "vecnormalize.pkl"]
+    env, _, run_id = run.name.rpartition("_")
+    if env and run_id.isdigit():
+        paths.append(run / env / "vecnormalize.pkl")
+    return list(dict.fromkeys(paths))
+
+
+def find_vecnormalize(model_path: str | Path) -> Path:
+    """The first of :func:`vecnormalize_candidates` that exists; ValueError naming them all if none does."""
+    paths = vecnormalize_candidates(model_path)
+    for path in paths:
+        if path.is_file():
+            return path
+    raise ValueError(f"no VecNormalize statistics found for {model_path}; searched {', '.join(map(str, paths))}. "
+                     "Pass the file (abs-env evaluate --vecnormalize PATH, RLAgent.load(model, vecnormalize=PATH)) "
+                     "or, for a model trained without observation normalisation, --no-vecnormalize "
+                     "(vecnormalize=False)")
+
+
+def _read_vecnormalize(path: Path):
+    """The ``VecNormalize`` pickled in ``path`` (ValueError if it holds anything else)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    try:
+        with path.open("rb") as f:
+            vn = pickle.load(f)
+    except Exception as err:  # not a pickle, or of a class this environment lacks: say which file
+        raise ValueError(f"vecnormalize: {path} is not a VecNormalize file ({err})") from err
+    if not isinstance(vn, VecNormalize):
+        raise ValueError(f"vecnormalize: {path} holds a {type(vn).__name__}, not a VecNormalize")
+    return vn
+
+
 class RLAgent:
     """A trained SB3 policy acting on the environment's observation.
 
@@ -78,22 +119,27 @@ class RLAgent:
         self.epsilon = float(epsilon)
 
     @classmethod
-    def load(cls, model_path: str | Path, vecnormalize_path: str | Path | None = None, algo: str | None = None) -> "RLAgent":
-        """Load ``model.zip`` and its ``vecnormalize.pkl`` (default: :func:`vecnormalize_beside`).
+    def load(cls, model_path: str | Path, vecnormalize: str | Path | Literal[False] | None = None,
+             algo: str | None = None) -> "RLAgent":
+        """Load a model file with the VecNormalize statistics it was trained under.
 
-        algo: ppo or sac; None reads it from the saved policy class.
+        vecnormalize: the statistics file; None finds it beside the model (:func:`find_vecnormalize`:
+        ValueError naming the paths searched if it is in none); False for a model trained without
+        observation normalisation. algo: ppo or sac; None reads it from the saved policy class.
         """
         model_path = Path(model_path)
         if not model_path.is_file():
             raise ValueError(f"model_path: no such file {model_path}")
+        if vecnormalize is None:
+            vn_path = find_vecnormalize(model_path)
+        elif vecnormalize is False:
+            vn_path = None
+        else:
+            vn_path = Path(vecnormalize)
+            if not vn_path.is_file():
+                raise ValueError(f"vecnormalize: no such file {vn_path}")
         model = _algo_class(algo or _algo_of(model_path)).load(model_path, device="cpu")
-        vn_path = Path(vecnormalize_path) if vecnormalize_path else vecnormalize_beside(model_path)
-        if vecnormalize_path is not None and not vn_path.is_file():
-            raise ValueError(f"vecnormalize_path: no such file {vn_path}")
-        if not vn_path.is_file():
-            return cls(model)
-        with vn_path.open("rb") as f:
-            return cls.normalised(model, pickle.load(f))
+        return cls(model) if vn_path is None else cls.normalised(model, _read_vecnormalize(vn_path))
 
     @classmethod
     def normalised(cls, model, vn) -> "RLAgent":

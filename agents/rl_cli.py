@@ -67,8 +67,13 @@ def evaluate(argv: list[str]) -> None:
     p = argparse.ArgumentParser(prog="abs-env evaluate",
                                 description="A trained policy beside the classical controllers, per scenario.",
                                 allow_abbrev=False)
-    p.add_argument("--model", type=Path, help="model.zip (vecnormalize.pkl beside it, best_vecnormalize.pkl for "
-                                              "best_model.zip; default: the shipped policy)")
+    p.add_argument("--model", type=Path, help="model file (default: the shipped policy); its VecNormalize statistics "
+                                              "are found beside it: vecnormalize.pkl (best_vecnormalize.pkl for "
+                                              "best_model.zip), or RL Zoo's <run>/<env>/vecnormalize.pkl")
+    norm = p.add_mutually_exclusive_group()
+    norm.add_argument("--vecnormalize", type=Path, help="the model's VecNormalize statistics file")
+    norm.add_argument("--no-vecnormalize", action="store_true",
+                      help="the model was trained without observation normalisation")
     p.add_argument("--controllers", default=",".join(classical), help="classical controllers beside it ('' for none)")
     p.add_argument("--scenarios", default=",".join(full["scenarios"]), help="comma-separated scenario names")
     p.add_argument("--seeds", default=str(full["seeds"]),
@@ -78,13 +83,16 @@ def evaluate(argv: list[str]) -> None:
     p.add_argument("--obs-mode", default="estimated", choices=("estimated", "measured", "true"))
     p.add_argument("--out", type=Path, help="output folder (default runs/evaluate-<time>)")
     args = p.parse_args(argv)
+    if args.model is None and (args.vecnormalize or args.no_vecnormalize):
+        p.error("--vecnormalize and --no-vecnormalize go with --model")
     controllers, scenarios = _names(args.controllers), _names(args.scenarios)
     bad = [c for c in controllers if c not in CONTROLLERS]
     if bad:
         p.error(f"--controllers: unknown {bad}; valid: {', '.join(classical)}")
     try:
         seeds = parse_seeds(args.seeds)
-        agent = RLAgent.load(args.model) if args.model else load_pretrained()
+        vecnormalize = False if args.no_vecnormalize else args.vecnormalize
+        agent = RLAgent.load(args.model, vecnormalize) if args.model else load_pretrained()
         rows = [r for sc in scenarios for r in run_episodes(agent, sc, seeds, args.estimator, args.obs_mode)]
         with threads_limited(1):  # a few environments per cell: threads would cost more than they give
             for c in controllers:

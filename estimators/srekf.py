@@ -355,8 +355,8 @@ class SquareRootEKF(BatchEstimator):
 
     Call :meth:`reset` to set the initial state, then :meth:`step` once per period. Batches of
     at least :data:`LANES_MIN_BATCH` vehicles are stepped in blocks of
-    :data:`estimators.lanes.LANES` (vectorised across vehicles), and batches of at least
-    ``estimators.linalg.PARALLEL_MIN_BATCH`` are split over threads.
+    :data:`estimators.lanes.LANES` (vectorised across vehicles), and batches of more than one
+    block are split over threads (:func:`lane_chunks`); smaller ones never start numba's threading layer.
     """
 
     def __init__(self, params: EstimatorParams | None = None, variant: str = "observable", dt: float = 0.01,
