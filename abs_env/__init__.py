@@ -28,6 +28,11 @@ if ENV_ID_V1 not in _gym.registry:
         vector_entry_point="abs_env.vector:ABSVectorEnvV1",
         max_episode_steps=None,  # depends on the scenario and control_dt: set by make_v1 (env.spec.max_episode_steps)
     )
+    # ABS-v0 stays on purpose (the shipped policy acts in its interface). Gymnasium warns on every
+    # gym.make of an id whose name has a higher registered version ("ABS-v0 is out of date", a
+    # DeprecationWarning: an error under -W error); it finds that version through spec.version,
+    # so the v1 spec does not declare one. Both ids resolve as usual.
+    _gym.registry[ENV_ID_V1].version = None
 
 __all__ = ["ENV_ID", "ENV_ID_V1", "decode_obs"]
 

@@ -347,10 +347,10 @@ class ABSCore:
         if self.v1:
             K.reward_v1(
                 self._reward, self._acc, self._prev_dist, self._normalised, self._action, self._heading_err,
-                self._demand, self._steer, w.distance, w.utilisation, w.lock, w.yaw, w.heading, w.jerk,
-                self.control_dt, p.wheelbase, self._understeer, GRAVITY, p.wheel_radius, LOCK_SLIP, LOCK_SPEED,
-                self._rule_peak_mu, truth["rule"], truth["vx"], truth["r"], truth["slip"], truth["Fx"], truth["Fz"],
-                truth["distance"],
+                self._demand, self._steer, self._steps, self._max_steps, w.distance, w.utilisation, w.lock, w.yaw,
+                w.heading, w.jerk, self.control_dt, p.wheelbase, self._understeer, GRAVITY, p.wheel_radius, LOCK_SLIP,
+                LOCK_SPEED, M.STOP_SPEED, self._rule_peak_mu, truth["rule"], truth["vx"], truth["vy"], truth["r"],
+                truth["slip"], truth["Fx"], truth["Fz"], truth["distance"],
             )
             w = RewardWeights()  # the shared kernel's own (v0) reward goes to a scratch array
         K.reward_and_bookkeeping(

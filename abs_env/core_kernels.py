@@ -235,12 +235,13 @@ def observe_v1(mode, rows, obs, action, t_fx, t_fz, meas, fz_static, transfer_pe
 
 
 @njit(cache=True)
-def reward_v1(reward, acc, prev_dist, action, prev_action, heading_err, demand, steer,
+def reward_v1(reward, acc, prev_dist, action, prev_action, heading_err, demand, steer, steps, max_steps,
               w_dist, w_util, w_lock, w_yaw, w_heading, w_jerk, dt, wheelbase, understeer, g, rw,
-              lock_slip, lock_speed, peak_mu, rule, t_vx, t_r, t_slip, t_fx, t_fz, t_dist):
+              lock_slip, lock_speed, stop_speed, peak_mu, rule, t_vx, t_vy, t_r, t_slip, t_fx, t_fz, t_dist):
     """ABS-v1 reward from truth (see ``abs_env.interface.RewardWeightsV1``); runs before
-    :func:`reward_and_bookkeeping`, which then updates prev_dist, prev_action and the accumulators.
-    heading_err (N,) integrates r - r_intended."""
+    :func:`reward_and_bookkeeping`, which then updates prev_dist, prev_action, steps and the
+    accumulators (the truncation test here is the one it makes). heading_err (N,) integrates
+    r - r_intended."""
     for n in range(t_vx.shape[0]):
         a = acc[n]
         braking = not math.isnan(a[A_ONSET])
@@ -267,3 +268,9 @@ def reward_v1(reward, acc, prev_dist, action, prev_action, heading_err, demand, 
         t_ideal = 2.0 * a[A_IDEAL] / max(a[A_SPEED0], 0.1)
         reward[n] = (-w_dist * moved / a[A_IDEAL] - w_util * 0.25 * shortfall * dt / t_ideal - w_lock * locked * dt
                      - w_yaw * abs(yaw_err) * dt - w_heading * abs(heading_err[n]) * dt - w_jerk * jerk)
+        speed = math.hypot(vx, t_vy[n])
+        if speed >= stop_speed and steps[n] + 1 >= max_steps[n]:  # truncated before the stop: the rest of it,
+            mu = 0.0  # at the best the surfaces under the wheels allow, is charged now
+            for i in range(4):
+                mu += 0.25 * peak_mu[n, rule[n, i]]
+            reward[n] -= w_dist * speed * speed / (2.0 * max(mu, 0.01) * g) / a[A_IDEAL]

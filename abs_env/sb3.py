@@ -30,7 +30,7 @@ class ABSVecEnv(VecEnv):
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         self.core = ABSCore(int(num_envs), **kwargs)
         self.render_mode = None  # the batched core does not render
-        super().__init__(int(num_envs), observation_space(), action_space(self.core.action_mode))
+        super().__init__(int(num_envs), observation_space(self.core.obs_size), action_space(self.core.action_mode))
         self._seeds: list[int | None] = [None] * self.num_envs
         self._rngs = [seeding.np_random()[0] for _ in range(self.num_envs)]
         self._actions = None
