@@ -512,11 +512,32 @@ class RuleBasedABS(Controller):
     with the measured load transfer); a fixed step (300 N m) is several times what a wheel on ice
     can carry (about 70 N m).
 
+    Phase 4 also re-applies (→ 7, λ ≤ λ1) once the wheel has been settled (above) for
+    ``settle_time`` s with a_w > -a: a spun-up wheel rolling at the car's deceleration has
+    recovered whatever its slip against a reference left high (a patch of higher friction can
+    leave it there), which otherwise held every wheel at a low torque for seconds.
+
+    Axles (``sync_axles``): production ABS does not let noise-driven, out-of-phase cycling of the
+    left and right wheels build a yaw moment. While no split friction has been seen, each axle's
+    two wheels get the same torque, the mean of their phase machines' torques (each machine then
+    continues from it): synchronised control. Under one torque the two wheels of an axle slip
+    alike on uniform friction (their slips differ by sensor noise only), so a left-right
+    slip difference, low-passed over ``split_filter`` s, of ``split_slip`` or more on either axle
+    means the friction differs left to right (or the loads do, braking in a turn): from then on,
+    for the rest of the stop, every wheel is controlled individually (the high-μ side brakes at its
+    own level; the yaw control limits the moment). Estimator-fed, the individual law let the car
+    drift 2-3 m out of its lane over a 200 m snow stop with a yaw rate inside the yaw control's
+    dead band. A select-low axle (both wheels at the lower machine torque) was tried instead: a
+    wheel waiting in phase 4 held its partner at its low torque and the car did not stop in 3 of
+    5 snow runs; on split friction it would also give up most of the high side's rear braking.
+
     a_w is the observed wheel acceleration low-passed with time constant ``accel_filter`` (s).
     a_minus, a_plus, a_big: the thresholds -a, +a, +A in m/s²; slip_threshold λ1, reapply_slip,
     lock_slip [-] (reapply_slip < λ1 < lock_slip); release_rate, build_rate, step_rate: torque
     rates in N m/s (release scaled up by a_w / -a when the wheel decelerates harder than -a);
-    hold_time, support_after, step_period, step_pulse (<= step_period) in s; ref_fraction,
+    hold_time, support_after, step_period, step_pulse (<= step_period), settle_time, split_filter in
+    s; split_slip [-]; sync_axles: True or False (False: individual control from the start, the
+    former law); ref_fraction,
     step_fraction [-]; k_heading, k_rate: gains of the :class:`YawControl` applied to the phase
     machine's torque; cutoff_speed (m/s): below this reference speed the demand passes; dt: the
     control period (s), with which the filter, the windows and the step timing are converted to
@@ -531,8 +552,9 @@ class RuleBasedABS(Controller):
                  hold_time: float = 0.03, step_period: float = 0.03, step_pulse: float = 0.01,
                  ref_margin: float = 0.6, ref_fraction: float = 0.2,
                  accel_filter: float = 0.01, step_fraction: float = 0.6, reapply_slip: float = 0.05,
-                 lock_slip: float = 0.15, reapply_decel: float = 3.0, support_after: float = 1.0,
-                 support_window: float = 0.1, settle_accel: float = 1.0,
+                 lock_slip: float = 0.2, reapply_decel: float = 3.0, support_after: float = 1.0,
+                 support_window: float = 0.1, settle_accel: float = 1.0, settle_time: float = 0.1,
+                 sync_axles: bool = True, split_slip: float = 0.05, split_filter: float = 0.05,
                  k_heading: float = 50000.0, k_rate: float = 20000.0, cutoff_speed: float = 3.0,
                  dt: float = 0.01) -> None:
         self.a_minus = -_check("a_minus", a_minus, 0.5, 200.0, "m/s²")
@@ -562,9 +584,17 @@ class RuleBasedABS(Controller):
         self.support_after = _check("support_after", support_after, 0.0, 100.0, "s")
         support_window = _check("support_window", support_window, 0.002, 1.0, "s")
         self.settle_accel = _check("settle_accel", settle_accel, 0.01, 20.0, "m/s²")
+        settle_time = _check("settle_time", settle_time, 0.0, 10.0, "s")
+        if not isinstance(sync_axles, (bool, np.bool_)):
+            raise ValueError(f"sync_axles must be True or False, got {sync_axles!r}")
+        self.sync_axles = bool(sync_axles)
+        self.split_slip = _check("split_slip", split_slip, 0.001, 1.0)
+        split_filter = _check("split_filter", split_filter, 0.0, 1.0, "s")
         self.cutoff_speed = _check("cutoff_speed", cutoff_speed, 0.0, 20.0, "m/s")
         self.dt = dt = _check("dt", dt, *DT_RANGE, "s")
         self.alpha = dt / (dt + accel_filter)
+        self.split_alpha = dt / (dt + split_filter)
+        self.settle_periods = max(int(round(settle_time / dt)), 1)
         self.slope_weights = _slope_weights(max(int(round(support_window / dt)), 2), dt)
         self.yaw = YawControl(k_heading, k_rate, dt=dt)
         self.reset()
@@ -580,7 +610,10 @@ class RuleBasedABS(Controller):
         self.history = np.empty((0, 4))  # the last wheel speeds, m/s
         self.free_count = np.zeros(4, dtype=int)  # periods each wheel has rolled freely
         self.settled = np.zeros(4, dtype=bool)  # wheel acceleration within settle_accel of ax
+        self.settled_count = np.zeros(4, dtype=int)  # periods each wheel has been settled
         self.unsupported = 0.0  # s since the last support point
+        self.slip_diff = np.zeros(2)  # filtered left - right slip, front and rear axle
+        self.split = not self.sync_axles  # friction differs left to right: individual control
 
     def _reference_speed(self, wheel_speed: np.ndarray, ax: float) -> float:
         fastest = float(np.max(wheel_speed))
@@ -593,6 +626,7 @@ class RuleBasedABS(Controller):
         if len(self.history) == n:
             slope = self.slope_weights @ self.history
             self.settled = np.abs(slope - ax) < self.settle_accel
+            self.settled_count = np.where(self.settled, self.settled_count + 1, 0)
             free = (self.torque <= 0.0) & self.settled
             self.free_count = np.where(free, self.free_count + 1, 0)
             self.unsupported += self.dt
@@ -617,8 +651,14 @@ class RuleBasedABS(Controller):
         self.wait_settle = low and self.unsupported > self.support_after
         self.step = np.minimum(self.step_rate * self.step_pulse,
                                self.step_fraction * _P.wheel_radius * _wheel_loads(ax) * max(-ax, 0.0) / GRAVITY)
+        if not self.split:  # same torque left and right: the slips differ only where the friction does
+            self.slip_diff += self.split_alpha * (slip[[0, 2]] - slip[[1, 3]] - self.slip_diff)
+            self.split = bool((np.abs(self.slip_diff) >= self.split_slip).any())
         for i in range(4):
             self._advance(i, self.accel[i], slip[i], demand[i])
+        if not self.split:  # synchronised: each axle's wheels get the mean of their phase machines' torques
+            for left, right in ((0, 1), (2, 3)):
+                self.torque[left] = self.torque[right] = 0.5 * (self.torque[left] + self.torque[right])
         self.torque = np.minimum(self.torque, demand)
         return self.yaw.apply(obs, self.torque)
 
@@ -641,6 +681,8 @@ class RuleBasedABS(Controller):
             # held beyond hold_time; the margin keeps a sum of periods equal to it (6 x 0.005 s) from counting
             elif a < self.a_plus and self.timer[i] > self.hold_time + 1e-9:
                 recovered = slip < self.recovered and (self.settled[i] or not self.wait_settle)
+                # or spun up: rolling at the car's deceleration for settle_time (whatever the reference says)
+                recovered |= a > self.a_minus and self.settled_count[i] >= self.settle_periods
                 new = 3 if slip > self.slip_threshold else (7 if recovered else 4)
         elif phase == 5 and a < self.a_big:
             new = 6

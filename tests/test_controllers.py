@@ -244,6 +244,51 @@ def test_rule_based_abs_does_not_lock_on_ice_estimator_fed():
     assert all(r["stopped"] == 1.0 for r in rows)
 
 
+def test_rule_based_synchronises_each_axle_until_the_friction_differs_left_to_right():
+    """Estimator-fed on uniform snow the two wheels of each axle get one torque (noisy out-of-phase
+    cycling drifted the car 2-3 m sideways over the 200 m stop, a yaw rate inside the yaw
+    control's dead band): no drift; on split friction the slip difference under one torque
+    switches to individual control within 0.3 s and the high side brakes harder."""
+    from agents.harness import run_cell
+
+    controller = make_controller("rule_based")
+    env = gym.make(abs_env.ENV_ID, scenario="straight_snow")
+    obs, _ = env.reset(seed=0)
+    for _ in range(300):
+        obs, *_ = env.step(controller.predict(obs)[0])
+        assert controller.torque[0] == controller.torque[1] and controller.torque[2] == controller.torque[3]
+    assert not controller.split
+    rows, _ = run_cell("rule_based", "srekf", "estimated", "straight_snow", range(2))
+    assert all(r["unstable"] == 0.0 and r["lateral_deviation"] < 0.5 for r in rows)
+    controller = make_controller("rule_based")
+    env = gym.make(abs_env.ENV_ID, scenario="split_mu")
+    obs, _ = env.reset(seed=0)
+    for _ in range(30):
+        obs, *_ = env.step(controller.predict(obs)[0])
+    assert controller.split
+    for _ in range(70):
+        obs, *_ = env.step(controller.predict(obs)[0])
+    assert controller.torque[0] > 2 * controller.torque[1]  # left: dry asphalt, right: snow
+    assert make_controller("rule_based", sync_axles=False).split
+
+
+def test_rule_based_reapplies_a_settled_wheel_whatever_its_slip():
+    """A wheel in phase 4 rolling at the car's deceleration for settle_time has spun up: it is
+    re-applied (7) even though its slip against a reference left high is above reapply_slip
+    (seen on a snow road with a higher-friction patch: every wheel held at a low torque for 6 s
+    and the car did not stop); not before settle_time."""
+    controller = make_controller("rule_based")
+    controller.phase[:] = 4
+    controller.timer[:] = 1.0
+    controller.recovered, controller.wait_settle = controller.reapply_slip, False
+    controller.settled_count[:] = controller.settle_periods - 1
+    controller._advance(0, 0.0, 0.08, 500.0)  # 0.08: above reapply_slip 0.05, below slip_threshold
+    assert controller.phase[0] == 4
+    controller.settled_count[:] = controller.settle_periods
+    controller._advance(1, 0.0, 0.08, 500.0)
+    assert controller.phase[1] == 7
+
+
 def test_rule_based_reference_speed_follows_free_rolling_wheels_down():
     """A reference above the car (all wheels released, rolling at the measured ax) is pulled down
     to the wheels by support points instead of ramping at the small measured deceleration."""
