@@ -44,7 +44,7 @@ Y_CHANNELS = slice(AX, OMEGA + 4)  # the estimator's y = [ax, ay, r, ω×4] = se
 
 
 @dataclass(frozen=True)
-class RewardWeights:
+class RewardWeights(I.Weights):
     """Reward per control step (SPEC §6), computed from truth:
 
     -distance * step_distance / ideal_distance - lock * locked_wheels * dt
@@ -58,21 +58,6 @@ class RewardWeights:
     lock: float = 0.5  # per wheel-second of lock
     yaw: float = 1.0  # per rad of integrated yaw-rate error
     jerk: float = 0.01  # per squared change of the normalised action
-
-    @classmethod
-    def from_value(cls, value: "RewardWeights | dict | None") -> "RewardWeights":
-        if value is None or isinstance(value, RewardWeights):
-            return value or cls()
-        if not isinstance(value, dict):
-            raise ValueError(f"reward_weights must be a dict, got {type(value).__name__}")
-        valid = ("distance", "lock", "yaw", "jerk")
-        unknown = sorted(set(value) - set(valid))
-        if unknown:
-            raise ValueError(f"reward_weights: unknown keys {unknown}; valid: {', '.join(valid)}")
-        for k, v in value.items():
-            if isinstance(v, bool) or not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
-                raise ValueError(f"reward_weights[{k!r}] must be a finite number >= 0, got {v!r}")
-        return cls(**value)
 
 
 @functools.lru_cache(maxsize=1024)

@@ -78,8 +78,10 @@ def check_reset_options(options) -> None:
                          "all other settings are constructor keywords)")
 
 
-class _Weights:
-    """``from_value``: None -> defaults; a dict of known keys, each a finite number >= 0."""
+class Weights:
+    """Base of the reward-weight dataclasses (v0's ``abs_env.core.RewardWeights``, v1's
+    :class:`RewardWeightsV1`). ``from_value``: None -> defaults; a dict of known keys, each a
+    finite number >= 0."""
 
     @classmethod
     def from_value(cls, value):
@@ -98,7 +100,7 @@ class _Weights:
 
 
 @dataclass(frozen=True)
-class RewardWeightsV1(_Weights):
+class RewardWeightsV1(Weights):
     """Reward of ABS-v1 per control step, from truth (docs/env_card.md):
 
     - distance * Δs / d_ideal
