@@ -16,6 +16,7 @@ from typing import Union
 import numpy as np
 
 from abs_env import core_kernels as K
+from abs_env.checks import is_real
 from abs_env import interface as I
 from abs_env import observation as O
 from abs_env.estimation import ESTIMATORS, make_estimator
@@ -78,7 +79,8 @@ def _choice(name: str, value, valid) -> None:
 
 
 def _number(name: str, value, lo: float, hi: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not lo <= value <= hi:
+    """`value` as a float: any real number (numpy scalars included; no bool, string or complex) in [lo, hi]."""
+    if not is_real(value) or not lo <= value <= hi:
         raise ValueError(f"{name} must be a number in [{lo}, {hi}], got {value!r}")
     return float(value)
 
@@ -89,6 +91,15 @@ class ABSCore:
     interface: "v0" (``ABS-v0``) or "v1" (``ABS-v1``: the action as a fraction of the driver's
     demand, ``action_scale`` "log" or "linear", the observation features of ``OBS_SIZE_V1``, the
     reward of ``abs_env.interface.RewardWeightsV1``); see ``abs_env.interface`` and docs/env_card.md.
+
+    Failures leave no half-applied state behind unnoticed. :meth:`reset` draws and checks
+    everything that can be refused (the scenarios, their steady circles and ideal distances)
+    before it writes anything, so a refused reset changes nothing. A step cannot be checked
+    ahead in the same way (the estimator, a custom scenario's brake or steer function and the
+    reward run on the state the plant has just reached), so if anything raises once
+    :meth:`step` (or :meth:`reset`) has begun to write, the core is marked as needing a reset:
+    every further step raises a RuntimeError that names ``reset()`` and the original error,
+    until a reset of all environments succeeds.
     """
 
     def __init__(
@@ -175,6 +186,7 @@ class ABSCore:
         self._terminated = np.zeros(n, dtype=bool)
         self._truncated = np.zeros(n, dtype=bool)
         self.step_limit: int | None = None  # ABS-v1 vector env: truncate no later than this many steps
+        self.failed: str | None = None  # why the state is half-written (a step or reset raised); None when sound
         if v1:
             p = self.base_params
             self._log_range = I.LOG_RANGE if self.action_scale == "log" else 1.0
@@ -248,9 +260,30 @@ class ABSCore:
                          "the tyres cannot hold")
 
     def reset(self, indices: np.ndarray, rngs: list[np.random.Generator]) -> None:
-        """Start new episodes for `indices`, each drawing its scenario and noise from its own generator."""
+        """Start new episodes for `indices`, each drawing its scenario and noise from its own generator.
+
+        Everything that can be refused is computed before the first write (a refused draw leaves
+        the state as it was); an error after that marks the core as needing a reset (``failed``).
+        A successful reset of every environment clears that mark.
+        """
         idx = np.asarray(indices, dtype=np.int64)
+        if idx.ndim != 1 or len(idx) != len(rngs) or (idx < 0).any() or (idx >= self.num_envs).any():
+            raise ValueError(f"reset: indices must be a 1-D array of env indices in [0, {self.num_envs}) with one "
+                             f"generator each, got {len(rngs)} generators for {idx!r}")
+        if not len(idx):
+            return
         scen, params, turns = zip(*[self._draw(rng) for rng in rngs])
+        ideal = [M.ideal_distance(s, self.car.tire, p) for s, p in zip(scen, params)]
+        lanes = [M.lane_limit(s) for s in scen]
+        try:
+            self._reset(idx, rngs, scen, params, turns, ideal, lanes)
+        except BaseException as exc:
+            self.failed = f"reset() raised {type(exc).__name__}: {exc}"
+            raise
+        if self.failed is not None and len(np.unique(idx)) == self.num_envs:
+            self.failed = None
+
+    def _reset(self, idx, rngs, scen, params, turns, ideal, lanes) -> None:
         speeds = np.array([s.speed for s in scen])
         headings = np.array([s.heading for s in scen])
         self.car.reset(speed=speeds, road=[s.friction_map for s in scen], heading=headings, params=params, indices=idx)
@@ -273,8 +306,8 @@ class ABSCore:
                 self.car.set_state(state[None, :], indices=[i])
                 self._steer_hold[i] = hold
                 acc[i, K.A_RADIUS] = s.turn_radius
-            acc[i, K.A_IDEAL] = M.ideal_distance(s, self.car.tire, params[j])
-            acc[i, K.A_LANE] = M.lane_limit(s)
+            acc[i, K.A_IDEAL] = ideal[j]
+            acc[i, K.A_LANE] = lanes[j]
             rows = s.friction_map.to_array()
             if len(rows) > self._rule_peak_slip.shape[1]:
                 self._rule_peak_slip = np.pad(self._rule_peak_slip, ((0, 0), (0, len(rows) - self._rule_peak_slip.shape[1])))
@@ -313,7 +346,23 @@ class ABSCore:
 
         Returns rewards (N,), terminated (N,), truncated (N,) and the episode metrics of the
         environments whose episode ended (dict of (N,) arrays, 0 elsewhere; empty if none ended).
+
+        Failures: the plant and sensors advance first, and the estimator, the driver's
+        inputs (a custom scenario's functions) and the reward follow on the new state, so an
+        error in any of them cannot be checked ahead. Instead the core is marked as needing a
+        reset (``failed``), the error propagates, and every later step raises RuntimeError until
+        a reset of all environments.
         """
+        if self.failed is not None:
+            raise RuntimeError(f"step() refused: the environment's state is half-updated because an earlier "
+                               f"{self.failed}; call reset() before stepping again")
+        try:
+            return self._step(action, active)
+        except BaseException as exc:
+            self.failed = f"step() raised {type(exc).__name__}: {exc}"
+            raise
+
+    def _step(self, action: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
         if self.action_mode == "fraction":
             K.brake_fraction(action, self._normalised, self._command, self._demand, self._passthrough, self._log_range)
         else:

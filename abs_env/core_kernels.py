@@ -18,6 +18,7 @@ A_SIDESLIP, A_LANE = 21, 22  # largest body sideslip (rad); lane limit of the ru
 NA = 23
 
 MODE_ESTIMATED, MODE_MEASURED, MODE_TRUE = 0, 1, 2
+MIN_IDEAL = 1e-6  # m: the rewards divide by max(ideal distance, MIN_IDEAL), never by zero
 _OBS_SCALE = O.SCALE_VECTOR
 _S = O.SLICES
 SLIP0, FX0, WS0, WA0, TQ0, DM0 = (_S[k].start for k in O.WHEEL_FIELDS)
@@ -136,7 +137,7 @@ def reward_and_bookkeeping(acc, reward, terminated, truncated, steps, max_steps,
         for i in range(4):
             jerk += (action[n, i] - prev_action[n, i]) ** 2
             prev_action[n, i] = action[n, i]
-        reward[n] = -w_dist * moved / a[A_IDEAL] - w_lock * locked * dt - w_yaw * yaw_err * dt - w_jerk * jerk
+        reward[n] = -w_dist * moved / max(a[A_IDEAL], MIN_IDEAL) - w_lock * locked * dt - w_yaw * yaw_err * dt - w_jerk * jerk
 
         steps[n] += 1
         speed = math.hypot(vx, t_vy[n])  # ground speed: a car spinning across the road has not stopped
@@ -265,12 +266,13 @@ def reward_v1(reward, acc, prev_dist, action, prev_action, heading_err, demand, 
         jerk = 0.0
         for i in range(4):
             jerk += (action[n, i] - prev_action[n, i]) ** 2
-        t_ideal = 2.0 * a[A_IDEAL] / max(a[A_SPEED0], 0.1)
-        reward[n] = (-w_dist * moved / a[A_IDEAL] - w_util * 0.25 * shortfall * dt / t_ideal - w_lock * locked * dt
+        ideal = max(a[A_IDEAL], MIN_IDEAL)
+        t_ideal = 2.0 * ideal / max(a[A_SPEED0], 0.1)
+        reward[n] = (-w_dist * moved / ideal - w_util * 0.25 * shortfall * dt / t_ideal - w_lock * locked * dt
                      - w_yaw * abs(yaw_err) * dt - w_heading * abs(heading_err[n]) * dt - w_jerk * jerk)
         speed = math.hypot(vx, t_vy[n])
         if speed >= stop_speed and steps[n] + 1 >= max_steps[n]:  # truncated before the stop: the rest of it,
             mu = 0.0  # at the best the surfaces under the wheels allow, is charged now
             for i in range(4):
                 mu += 0.25 * peak_mu[n, rule[n, i]]
-            reward[n] -= w_dist * speed * speed / (2.0 * max(mu, 0.01) * g) / a[A_IDEAL]
+            reward[n] -= w_dist * speed * speed / (2.0 * max(mu, 0.01) * g) / ideal

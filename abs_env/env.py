@@ -34,9 +34,12 @@ def observation_space(size: int = O.OBS_SIZE) -> spaces.Box:
 def check_actions(actions: Any, action_mode: str, num: int) -> np.ndarray:
     """Validate a batch of actions: (num, 4), finite; valve actions integers in {0, 1, 2}.
 
-    Torque actions outside [-1, 1] are clipped (documented); NaN or inf raise ValueError.
+    Torque actions outside [-1, 1] are clipped (documented); NaN or inf raise ValueError, and so
+    do bool, complex, string and object arrays (an action is real numbers: integer or float dtype).
     """
     a = np.asarray(actions)
+    if a.dtype.kind not in "iuf":
+        raise ValueError(f"action must be real numbers (an integer or float array), got dtype {a.dtype}")
     if a.shape not in ((num, 4),) + (((4,),) if num == 1 else ()):
         raise ValueError(f"action must have shape {(num, 4) if num > 1 else (4,)}, got {a.shape}")
     a = a.reshape(num, 4)
@@ -76,6 +79,11 @@ class ABSEnv(gym.Env):
     torque, valve; control_dt (s, 0.001-0.02, a multiple of physics_dt); physics_dt (s);
     noise_scale (0-10); sensor_faults (dict of ``abs_env.sensors.SensorFaults`` fields);
     reward_weights (dict: distance, lock, yaw, jerk); render_mode: rgb_array, human.
+    Numbers may be any real type (numpy scalars included); bools, strings and complex values
+    are a ValueError. ``reset`` accepts no options (unknown keys are a ValueError). A refused
+    reset or step (bad action, bad option) changes nothing; an error raised midway through a
+    step (the estimator, a custom scenario's function) leaves the env needing ``reset()``:
+    further steps raise RuntimeError (see :class:`abs_env.core.ABSCore`).
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 25}
@@ -95,6 +103,8 @@ class ABSEnv(gym.Env):
         self._done = True
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """options: None or {} (abs_env.interface.RESET_OPTIONS, the rule ABS-v1 shares); unknown keys raise ValueError."""
+        I.check_reset_options(options, f"abs_env/ABS-{self.interface}")
         super().reset(seed=seed)
         self.core.reset(np.array([0]), [self.np_random])
         self._done = False
@@ -159,7 +169,6 @@ class ABSEnvV1(ABSEnv):
         self.max_episode_steps = self.core.max_episode_steps
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        I.check_reset_options(options)
         obs, info = super().reset(seed=seed, options=options)
         info["scenario"] = self.core.scenario_info(0)
         return obs, info

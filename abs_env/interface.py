@@ -23,6 +23,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from abs_env.checks import is_real
+
 INTERFACES = ("v0", "v1")
 ACTION_SCALES = ("log", "linear")
 LOG_RANGE = 10.0
@@ -32,7 +34,7 @@ the linear map by measurement: docs/env_card.md)."""
 NEUTRAL_ACTION = 1.0
 """The v1 action that passes the driver's demand to the brakes unmodulated (no ABS)."""
 RESET_OPTIONS: tuple[str, ...] = ()
-"""Keys that ``reset(options=...)`` of ABS-v1 accepts: none (a non-empty dict is a ValueError)."""
+"""Keys that ``reset(options=...)`` of ABS-v0 and ABS-v1 accepts: none (a non-empty dict is a ValueError)."""
 
 
 def _log_range(scale: str) -> float:
@@ -66,15 +68,16 @@ def torque_to_action(torque, demand, scale: str = "log") -> np.ndarray:
     return fraction_to_action(f, scale).astype(np.float32)
 
 
-def check_reset_options(options) -> None:
-    """ABS-v1's ``reset(options=...)``: None or an empty dict; anything else is a ValueError."""
+def check_reset_options(options, env_id: str = "abs_env/ABS-v1") -> None:
+    """``reset(options=...)`` of ABS-v0 and ABS-v1 (one rule): None or a dict of RESET_OPTIONS keys
+    (there are none, so an empty dict); anything else is a ValueError."""
     if options is None:
         return
     if not isinstance(options, dict):
         raise ValueError(f"reset options must be a dict or None, got {type(options).__name__}")
     unknown = sorted(map(str, set(options) - set(RESET_OPTIONS)))
     if unknown:
-        raise ValueError(f"reset: unknown options {unknown}; abs_env/ABS-v1 accepts none (the scenario, noise and "
+        raise ValueError(f"reset: unknown options {unknown}; {env_id} accepts none (the scenario, noise and "
                          "all other settings are constructor keywords)")
 
 
@@ -94,7 +97,7 @@ class Weights:
         if unknown:
             raise ValueError(f"reward_weights: unknown keys {unknown}; valid: {', '.join(valid)}")
         for k, v in value.items():
-            if isinstance(v, bool) or not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
+            if not (is_real(v) and np.isfinite(v) and v >= 0):
                 raise ValueError(f"reward_weights[{k!r}] must be a finite number >= 0, got {v!r}")
         return cls(**value)
 

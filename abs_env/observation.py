@@ -70,6 +70,9 @@ def decode_obs(obs: np.ndarray) -> dict[str, np.ndarray]:
     """Named physical values (SI units) of an observation (OBS_SIZE,) or a batch (N, OBS_SIZE);
     an ABS-v1 observation (OBS_SIZE_V1 entries) adds ``action`` and ``mu_used``."""
     obs = np.asarray(obs, dtype=np.float64)
+    if obs.ndim == 0:
+        raise ValueError(f"obs must have shape ({OBS_SIZE},) or (N, {OBS_SIZE}) (ABS-v0), ({OBS_SIZE_V1},) or "
+                         f"(N, {OBS_SIZE_V1}) (ABS-v1), got a scalar")
     if obs.shape[-1] == OBS_SIZE_V1:
         physical = obs * SCALE_VECTOR_V1
         return {name: physical[..., SLICES_V1[name]] for name in (*WHEEL_FIELDS, *GLOBAL_FIELDS, *V1_FIELDS)}

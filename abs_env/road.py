@@ -15,6 +15,7 @@ from typing import Sequence, Union
 import numpy as np
 from numba import njit
 
+from abs_env.checks import is_real
 from abs_env.tires.surfaces import SURFACE_NAMES, burckhardt_peak
 
 SURFACES: dict[str, float] = {
@@ -30,11 +31,15 @@ RULE_WIDTH = 7
 
 
 def resolve_surface(surface: Surface, what: str = "surface") -> tuple[int, float]:
-    """(shape index, peak mu) of a surface name or a custom peak friction coefficient."""
+    """(shape index, peak mu) of a surface name or a custom peak friction coefficient (any real
+    number, numpy scalars included, in [0.01, 2.0]; a bool, None or another type is a ValueError)."""
     if isinstance(surface, str):
         if surface not in SURFACES:
             raise ValueError(f"unknown {what} {surface!r}; valid surfaces: {', '.join(SURFACES)}")
         return SURFACE_NAMES.index(surface), SURFACES[surface]
+    if not is_real(surface):
+        raise ValueError(f"{what} must be a surface name ({', '.join(SURFACES)}) or a peak friction coefficient "
+                         f"in [0.01, 2.0], got {surface!r}")
     mu = float(surface)
     if not np.isfinite(mu) or not 0.01 <= mu <= 2.0:
         raise ValueError(f"{what} friction coefficient must be in [0.01, 2.0], got {surface!r}")
@@ -47,7 +52,8 @@ class FrictionMap:
     """Base surface plus ordered rules ``(kind, (a, b, c, d), surface)``.
 
     kinds: ``x_ge`` (world x >= a), ``y_lt`` (world y < a), ``t_ge`` (time >= a),
-    ``rect`` (a <= x < b and c <= y < d).
+    ``rect`` (a <= x < b and c <= y < d; a < b and c < d, an empty or inverted patch is a ValueError).
+    rules: a sequence of such triples (stored as a tuple); each of a, b, c, d a finite real number.
     """
 
     base: Surface
@@ -57,12 +63,24 @@ class FrictionMap:
 
     def __post_init__(self) -> None:
         resolve_surface(self.base, "base surface")
-        for kind, args, surface in self.rules:
-            if kind not in self._KINDS:
+        if isinstance(self.rules, (str, bytes)) or not isinstance(self.rules, (tuple, list)):
+            raise ValueError(f"FrictionMap rules must be a sequence of (kind, (a, b, c, d), surface), got {self.rules!r}")
+        rules = []
+        for rule in self.rules:
+            if not isinstance(rule, (tuple, list)) or len(rule) != 3:
+                raise ValueError(f"FrictionMap rules: each rule must be (kind, (a, b, c, d), surface), got {rule!r}")
+            kind, args, surface = rule
+            if not isinstance(kind, str) or kind not in self._KINDS:
                 raise ValueError(f"unknown friction-map rule {kind!r}; valid: {', '.join(self._KINDS)}")
-            if len(args) != 4 or not all(np.isfinite(args)):
-                raise ValueError(f"friction-map rule {kind!r} needs 4 finite numbers, got {args!r}")
+            if (not isinstance(args, (tuple, list, np.ndarray)) or len(args) != 4
+                    or not all(is_real(a) and np.isfinite(a) for a in args)):
+                raise ValueError(f"friction-map rule {kind!r} needs 4 finite numbers (a, b, c, d), got {args!r}")
+            if kind == "rect" and not (args[0] < args[1] and args[2] < args[3]):
+                raise ValueError(f"friction-map rule 'rect' needs x0 < x1 and y0 < y1 (an empty or inverted patch "
+                                 f"never matches), got {tuple(args)!r}")
             resolve_surface(surface, f"surface of rule {kind!r}")
+            rules.append((kind, tuple(args), surface))
+        object.__setattr__(self, "rules", tuple(rules))
 
     @classmethod
     def uniform(cls, surface: Surface) -> "FrictionMap":
@@ -113,7 +131,7 @@ def as_friction_map(road: Union[Surface, FrictionMap]) -> FrictionMap:
     """Accept a surface name, a custom peak mu or a FrictionMap."""
     if isinstance(road, FrictionMap):
         return road
-    if isinstance(road, (str, int, float)) and not isinstance(road, bool):
+    if isinstance(road, str) or is_real(road):
         return FrictionMap.uniform(road)
     raise ValueError(f"road must be a surface name ({', '.join(SURFACES)}), a peak mu or a FrictionMap, got {road!r}")
 

@@ -13,11 +13,35 @@ from typing import Callable, Union
 
 import numpy as np
 
+from abs_env.checks import real, real_array
 from abs_env.road import SURFACES, FrictionMap, as_friction_map
 from abs_env.vehicle.params import GRAVITY, VehicleParams
 
 FULL = "full"
 """Brake demand level meaning each wheel's actuator maximum (brake_max_front / _rear)."""
+MIN_SPEED = 0.1
+"""m/s: a scenario's speed must exceed this (``abs_env.metrics.STOP_SPEED``, where a stop counts as
+done), so that its ideal stopping distance, the reward's denominator, is positive."""
+MAX_SPEED = 70.0
+
+
+def _torques(name: str, value) -> np.ndarray:
+    """A brake torque (N m) for all wheels or four of them, as (4,) float64: real, finite, >= 0."""
+    try:
+        arr = real_array(name, value)
+        lv = np.broadcast_to(arr, (4,))
+    except ValueError:
+        raise ValueError(f"{name} must be a torque >= 0 N m or four of them (shape () or (4,)), got {value!r}") from None
+    if not (np.isfinite(lv).all() and (lv >= 0).all()):
+        raise ValueError(f"{name} must be finite torques >= 0 N m, got {value!r}")
+    return lv
+
+
+def _angle(name: str, value) -> float:
+    """A road-wheel angle (rad): a finite real number (or a numpy array of one)."""
+    if isinstance(value, np.ndarray) and value.size == 1 and value.dtype.kind in "iuf":
+        value = value.reshape(()).item()
+    return real(name, value)
 
 
 @dataclass(frozen=True)
@@ -31,12 +55,15 @@ class BrakeDemand:
     release: float | None = None
 
     def __post_init__(self) -> None:
-        if self.level != FULL:
-            lv = np.broadcast_to(np.asarray(self.level, dtype=float), (4,))
-            if not (np.isfinite(lv).all() and (lv >= 0).all()):
-                raise ValueError(f"BrakeDemand.level must be 'full' or torques >= 0 N m, got {self.level!r}")
-        if not (self.ramp >= 0 and self.start >= 0 and (self.release is None or self.release >= self.start)):
-            raise ValueError("BrakeDemand needs ramp >= 0, start >= 0 and release >= start")
+        if isinstance(self.level, str):
+            if self.level != FULL:
+                raise ValueError(f"BrakeDemand.level must be {FULL!r} or torques >= 0 N m, got {self.level!r}")
+        else:
+            _torques("BrakeDemand.level", self.level)
+        real("BrakeDemand.ramp", self.ramp, 0.0)
+        real("BrakeDemand.start", self.start, 0.0)
+        if self.release is not None:
+            real("BrakeDemand.release", self.release, float(self.start), finite=False)
 
     def torque(self, t: float, brake_max: np.ndarray) -> np.ndarray:
         """Demand (4,) N m at time t for a car whose actuator limits are brake_max (4,)."""
@@ -55,6 +82,11 @@ class SteerProfile:
     start: float = 0.0
     initial: float = 0.0
 
+    def __post_init__(self) -> None:
+        real("SteerProfile.angle", self.angle)
+        real("SteerProfile.start", self.start, 0.0)
+        real("SteerProfile.initial", self.initial)
+
     def angle_at(self, t: float) -> float:
         return self.angle if t >= self.start else self.initial
 
@@ -67,6 +99,13 @@ class Scenario:
     turn_radius (m, > 0 left turn): start on a steady circle at `speed` (the steering then
     holds the trimmed angle); passthrough: the driver's demand reaches the brakes unmodulated
     (the action is ignored: an estimator test).
+
+    Ranges (each a real number, numpy scalars included; bools, strings and NaN are a
+    ValueError naming the field): speed in (MIN_SPEED, MAX_SPEED] = (0.1, 70] m/s, duration in
+    (0, 600] s, payload in [0, 1000] kg, noise_scale in [0, 10], heading finite, turn_radius None
+    or finite with |turn_radius| >= 10 m. A brake or steer function is called once at t = 0 here
+    (and then at every control step): it must return a torque >= 0 or four (shape () or (4,)),
+    respectively one finite angle.
     """
 
     name: str
@@ -83,17 +122,31 @@ class Scenario:
     passthrough: bool = False
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.speed <= 70.0:
-            raise ValueError(f"Scenario {self.name!r}: speed must be in (0, 70] m/s, got {self.speed}")
-        if not 0.0 < self.duration <= 600.0:
-            raise ValueError(f"Scenario {self.name!r}: duration must be in (0, 600] s, got {self.duration}")
-        if not 0.0 <= self.payload <= 1000.0:
-            raise ValueError(f"Scenario {self.name!r}: payload must be in [0, 1000] kg, got {self.payload}")
-        if not 0.0 <= self.noise_scale <= 10.0:
-            raise ValueError(f"Scenario {self.name!r}: noise_scale must be in [0, 10], got {self.noise_scale}")
-        if self.turn_radius is not None and abs(self.turn_radius) < 10.0:
-            raise ValueError(f"Scenario {self.name!r}: |turn_radius| must be >= 10 m, got {self.turn_radius}")
+        where = f"Scenario {self.name!r}"
+        numbers = {  # stored as floats (a numpy scalar too)
+            "speed": real(f"{where}: speed (m/s)", self.speed, MIN_SPEED, MAX_SPEED, lo_open=True),
+            "duration": real(f"{where}: duration (s)", self.duration, 0.0, 600.0, lo_open=True),
+            "payload": real(f"{where}: payload (kg)", self.payload, 0.0, 1000.0),
+            "noise_scale": real(f"{where}: noise_scale", self.noise_scale, 0.0, 10.0),
+            "heading": real(f"{where}: heading (rad)", self.heading),
+        }
+        if self.turn_radius is not None:
+            numbers["turn_radius"] = real(f"{where}: turn_radius (m)", self.turn_radius)
+            if abs(self.turn_radius) < 10.0:
+                raise ValueError(f"{where}: |turn_radius| must be >= 10 m, got {self.turn_radius}")
+        for key, value in numbers.items():
+            object.__setattr__(self, key, value)
+        if not isinstance(self.passthrough, (bool, np.bool_)):
+            raise ValueError(f"{where}: passthrough must be a bool, got {self.passthrough!r}")
         as_friction_map(self.road)
+        if not isinstance(self.brake, BrakeDemand):
+            if not callable(self.brake):
+                raise ValueError(f"{where}: brake must be a BrakeDemand or a function t -> torques, got {self.brake!r}")
+            self.brake_torque(0.0, np.full(4, np.inf))
+        if not isinstance(self.steer, SteerProfile):
+            if not callable(self.steer):
+                raise ValueError(f"{where}: steer must be a SteerProfile or a function t -> rad, got {self.steer!r}")
+            self.steer_angle(0.0)
 
     def sample(self, rng: np.random.Generator) -> "Scenario":
         return self
@@ -102,17 +155,17 @@ class Scenario:
         """Driver demand (4,) N m at time t, never above the actuator limits brake_max."""
         if isinstance(self.brake, BrakeDemand):
             return self.brake.torque(t, brake_max)
-        demand = np.broadcast_to(np.asarray(self.brake(t), dtype=float), (4,))
-        if not (np.isfinite(demand).all() and (demand >= 0).all()):
-            raise ValueError(f"Scenario {self.name!r}: brake demand at t={t} must be finite torques >= 0, got {demand}")
+        demand = _torques(f"Scenario {self.name!r}: the brake function's demand at t={t}", self.brake(t))
         return np.minimum(demand, brake_max)
 
     def steer_angle(self, t: float) -> float:
         """Driver's road-wheel angle (rad) at time t (ignored while a turn_radius trim holds the wheel)."""
-        angle = self.steer.angle_at(t) if isinstance(self.steer, SteerProfile) else float(self.steer(t))
-        if not np.isfinite(angle):
-            raise ValueError(f"Scenario {self.name!r}: steering at t={t} is not finite")
-        return angle
+        if isinstance(self.steer, SteerProfile):
+            angle = self.steer.angle_at(t)
+            if not np.isfinite(angle):
+                raise ValueError(f"Scenario {self.name!r}: steering at t={t} is not finite")
+            return angle
+        return _angle(f"Scenario {self.name!r}: the steer function's angle at t={t}", self.steer(t))
 
     @property
     def friction_map(self) -> FrictionMap:

@@ -16,11 +16,14 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numba import njit, prange
 
+from abs_env.checks import is_integer, is_real
 from abs_env.parallel import run_batch
 
 CHANNELS = ("ax", "ay", "r", "omega_fl", "omega_fr", "omega_rl", "omega_rr", "steer",
             "brake_fl", "brake_fr", "brake_rl", "brake_rr")
 NC = len(CHANNELS)
+MAX_SPIKE_SIZE = 100.0
+"""Largest SensorFaults.spike_size (noise standard deviations): beyond it a spike is no sensor's outlier."""
 AX, AY, YAW_RATE, OMEGA, STEER, BRAKE = 0, 1, 2, 3, 7, 8
 
 
@@ -41,7 +44,7 @@ class SensorConfig:
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
+            if not (is_real(v) and np.isfinite(v) and v >= 0):
                 raise ValueError(f"SensorConfig.{f.name} must be a finite number >= 0, got {v!r}")
 
     def noise_sigma(self) -> np.ndarray:
@@ -65,9 +68,12 @@ class SensorFaults:
     """Optional faults, applied per channel and sample.
 
     dropout: probability that a sample is lost (the last value is held);
-    spike: probability of an outlier of ``spike_size`` noise standard deviations;
-    stuck: channel names frozen at their value from ``stuck_time`` (s) on;
-    latency: 0 or 1 control steps of transport delay on every channel.
+    spike: probability of an outlier of ``spike_size`` noise standard deviations (a finite
+    number in [0, MAX_SPIKE_SIZE] = [0, 100]);
+    stuck: channel names (of :data:`CHANNELS`) frozen at their value from ``stuck_time`` (s, finite,
+    >= 0) on: a list or tuple of names (stored as a tuple); a bare string is one channel name;
+    latency: 0 or 1 control steps of transport delay on every channel (an integer, not a bool).
+    Every number may be a numpy scalar; a bool, string or NaN is a ValueError naming the field.
     """
 
     dropout: float = 0.0
@@ -80,17 +86,26 @@ class SensorFaults:
     def __post_init__(self) -> None:
         for name in ("dropout", "spike"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and 0.0 <= v <= 1.0):
+            if not (is_real(v) and 0.0 <= v <= 1.0):
                 raise ValueError(f"SensorFaults.{name} must be a probability in [0, 1], got {v!r}")
-        if not (isinstance(self.spike_size, (int, float)) and self.spike_size >= 0):
-            raise ValueError(f"SensorFaults.spike_size must be >= 0, got {self.spike_size!r}")
-        unknown = [c for c in self.stuck if c not in CHANNELS]
+        if not (is_real(self.spike_size) and 0.0 <= self.spike_size <= MAX_SPIKE_SIZE):
+            raise ValueError(f"SensorFaults.spike_size must be a finite number of noise standard deviations in "
+                             f"[0, {MAX_SPIKE_SIZE:g}], got {self.spike_size!r}")
+        stuck = (self.stuck,) if isinstance(self.stuck, str) else self.stuck
+        if not isinstance(stuck, (tuple, list)) or not all(isinstance(c, str) for c in stuck):
+            raise ValueError(f"SensorFaults.stuck must be a list or tuple of channel names ({', '.join(CHANNELS)}), "
+                             f"got {self.stuck!r}")
+        unknown = [c for c in stuck if c not in CHANNELS]
         if unknown:
             raise ValueError(f"SensorFaults.stuck: unknown channels {unknown}; valid: {', '.join(CHANNELS)}")
-        if self.latency not in (0, 1):
-            raise ValueError(f"SensorFaults.latency must be 0 or 1 control steps, got {self.latency!r}")
-        if not (isinstance(self.stuck_time, (int, float)) and self.stuck_time >= 0):
-            raise ValueError(f"SensorFaults.stuck_time must be >= 0 s, got {self.stuck_time!r}")
+        object.__setattr__(self, "stuck", tuple(stuck))
+        if not (is_integer(self.latency) and self.latency in (0, 1)):
+            raise ValueError(f"SensorFaults.latency must be the integer 0 or 1 (control steps), got {self.latency!r}")
+        if not (is_real(self.stuck_time) and np.isfinite(self.stuck_time) and self.stuck_time >= 0):
+            raise ValueError(f"SensorFaults.stuck_time must be a finite number >= 0 s, got {self.stuck_time!r}")
+        for name in ("dropout", "spike", "spike_size", "stuck_time"):  # numba sees floats, whatever the caller's type
+            object.__setattr__(self, name, float(getattr(self, name)))
+        object.__setattr__(self, "latency", int(self.latency))
 
     @classmethod
     def from_dict(cls, value: "SensorFaults | dict | None") -> "SensorFaults":
@@ -104,9 +119,6 @@ class SensorFaults:
         unknown = sorted(set(value) - valid)
         if unknown:
             raise ValueError(f"sensor_faults: unknown keys {unknown}; valid: {', '.join(sorted(valid))}")
-        value = dict(value)
-        if "stuck" in value:
-            value["stuck"] = tuple(value["stuck"])
         return cls(**value)
 
 

@@ -46,7 +46,9 @@ class ABSVectorEnv(VectorEnv):
         self._needs_reset = np.ones(self.num_envs, dtype=bool)
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
-        """Reset every environment; seed: an int (env i gets seed + i), a list of N seeds, or None."""
+        """Reset every environment; seed: an int (env i gets seed + i), a list of N seeds, or None;
+        options: None or {} (abs_env.interface.check_reset_options: unknown keys raise ValueError)."""
+        I.check_reset_options(options, f"abs_env/ABS-{self.interface}")
         n = self.num_envs
         if seed is None:
             seeds = [None] * n
@@ -113,7 +115,6 @@ class ABSVectorEnvV1(ABSVectorEnv):
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.core.control_dt}
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
-        I.check_reset_options(options)
         obs, infos = super().reset(seed=seed, options=options)
         return obs, self._scenario_infos(infos, range(self.num_envs))
 

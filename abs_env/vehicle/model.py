@@ -7,6 +7,7 @@ from typing import Sequence, Union
 
 import numpy as np
 
+from abs_env.checks import is_integer, is_real, real_array
 from abs_env.road import FrictionMap, Surface, as_friction_map, pack_roads
 from abs_env.steering import wheel_angle_commands
 from abs_env.tires import get_tire
@@ -16,6 +17,8 @@ from abs_env.vehicle.outputs import NT, public_truth
 from abs_env.vehicle.params import GRAVITY, VehicleParams
 
 Road = Union[Surface, FrictionMap]
+MAX_DRIVE_TORQUE = 1e5
+"""N m: the largest drive torque magnitude per wheel that :meth:`Vehicle.step` accepts."""
 
 
 @functools.lru_cache(maxsize=256)
@@ -44,8 +47,9 @@ def _per_vehicle(value, m: int, name: str) -> list:
 
 
 def _batch(value, n: int, shape: tuple[int, ...], name: str) -> np.ndarray:
-    """Broadcast a scalar / per-vehicle input to (n, *shape) float64, rejecting NaN, inf and bad shapes."""
-    arr = np.asarray(value, dtype=np.float64)
+    """Broadcast a scalar / per-vehicle input to (n, *shape) float64, rejecting NaN, inf, bad shapes and
+    anything but real numbers (bools, strings, complex)."""
+    arr = real_array(name, value)
     try:
         arr = np.broadcast_to(arr, (n, *shape)) if arr.shape != (n, *shape) else arr
     except ValueError:
@@ -67,7 +71,12 @@ class Vehicle:
     Brake commands are N m per wheel (fl, fr, rl, rr), >= 0; the actuator saturates them at
     ``brake_max_front/rear`` (a physical limit, documented). Steering is the mean front
     road-wheel angle in rad (> 0 left), |steer| <= ``steer_max``. The optional drive torque
-    (N m per wheel, either sign) is for validation runs such as constant-speed cornering.
+    (N m per wheel, either sign, |torque| <= MAX_DRIVE_TORQUE) is for validation runs such as
+    constant-speed cornering.
+
+    A vehicle has no state until :meth:`reset` (or :meth:`set_state`): stepping before that is a
+    RuntimeError. A refused :meth:`reset` (any argument invalid) changes no vehicle: the whole
+    call is checked before anything is written.
     """
 
     def __init__(
@@ -81,9 +90,9 @@ class Vehicle:
         if not isinstance(self.params, VehicleParams):
             raise ValueError(f"params must be a VehicleParams, got {type(self.params).__name__}")
         self.tire = get_tire(tire)
-        if not isinstance(num_vehicles, (int, np.integer)) or num_vehicles < 1:
+        if not is_integer(num_vehicles) or num_vehicles < 1:
             raise ValueError(f"num_vehicles must be an integer >= 1, got {num_vehicles!r}")
-        if not (isinstance(physics_dt, (int, float)) and 1e-4 <= physics_dt <= 5e-3):
+        if not (is_real(physics_dt) and 1e-4 <= physics_dt <= 5e-3):
             raise ValueError(f"physics_dt must be in [1e-4, 5e-3] s, got {physics_dt!r}")
         self.num_vehicles = int(num_vehicles)
         self.physics_dt = float(physics_dt)
@@ -105,6 +114,7 @@ class Vehicle:
         self._maps = [FrictionMap.uniform("dry_asphalt")] * n
         self._roads, self._road_counts = pack_roads(self._maps)
         self._truth: dict[str, np.ndarray] | None = None
+        self._ready = np.zeros(n, dtype=bool)  # reset (or set_state) at least once
 
     # ------------------------------------------------------------------ reset
     def reset(
@@ -123,6 +133,8 @@ class Vehicle:
         params: new parameters (one, or one per reset vehicle); None keeps each vehicle's own.
         indices: the vehicles to reset (default all); the others are left untouched.
         Wheels start free-rolling (the slip that balances rolling resistance), brakes released.
+        All or nothing: every argument is checked (and the new roads packed) before any vehicle
+        changes, so a refused reset leaves every vehicle as it was.
         """
         idx = self._indices(indices)
         m = len(idx)
@@ -131,14 +143,24 @@ class Vehicle:
             raise ValueError("speed must be in [0, 70] m/s")
         steer = self._check_steer(steer, m)
         heading = _batch(heading, m, (), "heading")
+        new_params = list(self._vehicle_params)
         for i, p in zip(idx, _per_vehicle(params, m, "params")) if params is not None else ():
             if not isinstance(p, VehicleParams):
                 raise ValueError(f"params must be VehicleParams, got {type(p).__name__}")
-            self._vehicle_params[i] = p
-            self._p[i] = _packed(p)
+            new_params[i] = p
+        new_maps = list(self._maps)
         for i, r in zip(idx, _per_vehicle(road, m, "road")):
-            self._maps[i] = as_friction_map(r)
-        self._roads, self._road_counts = pack_roads(self._maps)
+            new_maps[i] = as_friction_map(r)
+        roads, road_counts = pack_roads(new_maps)
+        packed = [_packed(new_params[i]) for i in idx] if params is not None else None
+        heights = [_static_heights(new_params[i]) for i in idx]
+        loads = [_static_loads(new_params[i]) for i in idx]
+        # checked: from here on nothing is refused
+        self._vehicle_params = new_params
+        for j, i in enumerate(idx) if packed is not None else ():
+            self._p[i] = packed[j]
+        self._maps = new_maps
+        self._roads, self._road_counts = roads, road_counts
 
         s = self._state
         s[idx] = 0.0
@@ -148,19 +170,20 @@ class Vehicle:
         self._drive[idx] = 0.0
         for j, i in enumerate(idx):
             p = self._vehicle_params[i]
-            z, zu = _static_heights(p)
+            z, zu = heights[j]
             s[i, L.Z] = z
             s[i, L.ZU : L.ZU + 4] = zu
             s[i, L.YAW] = heading[j]
             s[i, L.DELTA], s[i, L.DELTA + 1] = wheel_angle_commands(steer[j], p.ackermann, p.wheelbase, p.half_track_front)
         self._refresh()  # road under the wheels, for the free-rolling slip below
         # free rolling: the tire force balances the rolling-resistance torque, Fx = -fr Fz
-        fz = np.array([_static_loads(self._vehicle_params[i]) for i in idx])
+        fz = np.array(loads)
         c_kappa, _ = self.tire.stiffness(fz, self._mu[idx], self._surf[idx])
         kappa0 = np.where((speed > 0)[:, None], -self._p[idx, L.P_FR, None] * fz / c_kappa, 0.0)
         s[idx, L.KAPPA : L.KAPPA + 4] = kappa0
         s[idx, L.OMEGA : L.OMEGA + 4] = speed[:, None] * (1.0 + kappa0) / self._p[idx, L.P_RW, None]
         s[idx, L.U] = speed
+        self._ready[idx] = True
         self._truth = None
 
     def _indices(self, indices) -> np.ndarray:
@@ -183,18 +206,26 @@ class Vehicle:
 
         brake_torque: (N, 4) commanded brake torques, N m, >= 0 (broadcast allowed).
         steer: (N,) mean road-wheel angle command, rad; None keeps the last one.
-        drive_torque: optional (N, 4) wheel drive torques, N m.
+        drive_torque: optional (N, 4) wheel drive torques, N m, |torque| <= MAX_DRIVE_TORQUE.
+        Every input is checked before anything changes; stepping before reset() is a RuntimeError.
         """
         n = self.num_vehicles
+        if not self._ready.all():
+            raise RuntimeError(f"Vehicle.step() before reset(): vehicles {np.flatnonzero(~self._ready).tolist()} "
+                               "have no state yet; call reset() (or set_state()) first")
         brake = _batch(brake_torque, n, (4,), "brake_torque")
         if (brake < 0).any():
             raise ValueError("brake_torque must be >= 0 N m")
-        if not isinstance(substeps, (int, np.integer)) or substeps < 1:
+        if not is_integer(substeps) or substeps < 1:
             raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        steer = None if steer is None else self._check_steer(steer)
+        drive = None if drive_torque is None else _batch(drive_torque, n, (4,), "drive_torque")
+        if drive is not None and (np.abs(drive) > MAX_DRIVE_TORQUE).any():
+            raise ValueError(f"drive_torque must be within ±{MAX_DRIVE_TORQUE:g} N m per wheel")
         self._brake_cmd[:] = brake
         if steer is not None:
-            self._steer[:] = self._check_steer(steer)
-        self._drive[:] = 0.0 if drive_torque is None else _batch(drive_torque, n, (4,), "drive_torque")
+            self._steer[:] = steer
+        self._drive[:] = 0.0 if drive is None else drive
         advance_batch(
             self._state, self._time, self._brake_cmd, self._steer, self._drive, self._roads, self._road_counts,
             self._p, self.tire.model_id, self.tire.params, self.physics_dt, int(substeps),
@@ -262,6 +293,7 @@ class Vehicle:
         """Overwrite the raw state of all vehicles, or of `indices`; shape (len, NS), finite."""
         idx = self._indices(indices)
         self._state[idx] = _batch(state, len(idx), (L.NS,), "state")
+        self._ready[idx] = True
         self._truth = None
 
     @property

@@ -7,6 +7,7 @@ from typing import Callable, Sequence, Union
 import numpy as np
 from tqdm import tqdm
 
+from abs_env.checks import real
 from abs_env.vehicle.model import Vehicle
 
 Input = Union[None, float, np.ndarray, Callable[[float, dict], np.ndarray]]
@@ -39,7 +40,19 @@ def simulate(
     brake / steer / drive: a constant, an array, or a function (t, truth) -> command, with the
     shapes of :meth:`Vehicle.step`. until_stopped: stop early once every vehicle's vx is below
     this speed (m/s). Returns arrays of shape (steps + 1, N, ...), the first row the start state.
+
+    duration: a finite number of seconds >= 0; control_dt: > 0 s, a multiple of the car's
+    physics_dt; until_stopped: None or a finite speed >= 0 m/s. Constant inputs are checked by
+    :meth:`Vehicle.step` before the first step changes anything.
     """
+    if not isinstance(car, Vehicle):
+        raise ValueError(f"car must be a Vehicle, got {type(car).__name__}")
+    duration = real("duration (s)", duration, 0.0)
+    control_dt = real("control_dt (s)", control_dt, 0.0, lo_open=True)
+    if until_stopped is not None:
+        until_stopped = real("until_stopped (m/s)", until_stopped, 0.0)
+    if isinstance(signals, str):
+        raise ValueError(f"signals must be a sequence of truth keys, got the string {signals!r}")
     substeps = round(control_dt / car.physics_dt)
     if substeps < 1 or abs(substeps * car.physics_dt - control_dt) > 1e-9:
         raise ValueError(f"control_dt ({control_dt}) must be a positive multiple of physics_dt ({car.physics_dt})")
