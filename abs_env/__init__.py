@@ -5,6 +5,10 @@ vector env ``abs_env.vector:ABSVectorEnv``) and ``abs_env/ABS-v1``, the same cor
 learning interface of ``abs_env.interface`` (single env ``abs_env.env:make_v1``, an
 ``ABSEnvV1`` in ``TimeLimit``; native vector env ``abs_env.vector:ABSVectorEnvV1``; the design and
 its measurements: docs/env_card.md). The truth plant is ``abs_env.vehicle``.
+
+A process that has not imported the package (a spawn or forkserver worker) resolves the ids with
+the module named in them: ``gym.make("abs_env:abs_env/ABS-v0")`` (or ``"abs_env:abs_env/ABS-v1"``)
+imports ``abs_env`` first; Gymnasium 1.x has no registration entry point that would do it.
 """
 
 import gymnasium as _gym

@@ -4,8 +4,36 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
+
+
+def _delegate(command: str, main, rest: list[str]) -> None:
+    """Run a subcommand's own main; a ValueError (or Gymnasium's Error) from its arguments is one line and exit
+    status 2, as argparse's errors, not a traceback."""
+    import gymnasium
+
+    try:
+        main(rest)
+    except (ValueError, gymnasium.error.Error) as err:
+        _fail(f"abs-env {command}", str(err))
+
+
+def _fail(prog: str, message: str) -> None:
+    print(f"{prog}: error: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def _peek(rest: list[str], flag: str, kind):
+    """The value of one flag in a subcommand's arguments (None if absent or unparseable: its parser reports those)."""
+    pre = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
+    pre.add_argument(flag, type=kind)
+    try:
+        known, _ = pre.parse_known_args(rest)
+    except SystemExit:
+        return None
+    return getattr(known, flag.lstrip("-").replace("-", "_"))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -48,6 +76,8 @@ def main(argv: list[str] | None = None) -> None:
     sub.add_parser("validate", help="plant validation against analytic physics (table of numbers)", add_help=False,
                    allow_abbrev=False)
     args, rest = parser.parse_known_args(argv)
+    if args.command in ("compare", "params", "scenarios", "paper") and rest:
+        parser.error(f"unrecognized arguments: {' '.join(rest)}")
     if args.command in ("train", "evaluate"):
         from agents import rl_cli
 
@@ -55,16 +85,17 @@ def main(argv: list[str] | None = None) -> None:
     elif args.command == "bench":
         from abs_env.bench import main as bench_main
 
-        bench_main(rest)
+        _delegate("bench", bench_main, rest)
     elif args.command == "bounds":
         from agents.bounds import main as bounds_main
 
-        bounds_main(rest)
+        seed = _peek(rest, "--seed", int)
+        if seed is not None and seed < 0:
+            _fail("abs-env bounds", f"--seed must be >= 0, got {seed}")
+        _delegate("bounds", bounds_main, rest)
     elif args.command == "compare":
         from agents.harness import PRESETS, compare, parse_seeds
 
-        if rest:
-            parser.error(f"unrecognized arguments: {' '.join(rest)}")
         preset = PRESETS[args.preset]
 
         def pick(value, key):
@@ -94,18 +125,30 @@ def main(argv: list[str] | None = None) -> None:
     elif args.command == "validate":
         from abs_env.validation import main as validate_main
 
-        validate_main(rest)
+        _delegate("validate", validate_main, rest)
     elif args.command == "tires":
         from abs_env.tires.__main__ import main as tires_main
 
-        tires_main(rest)
+        fz = _peek(rest, "--fz", float)
+        if fz is not None and not (math.isfinite(fz) and fz > 0):
+            _fail("abs-env tires", f"--fz must be a wheel load > 0 N, got {fz}")
+        _delegate("tires", tires_main, rest)
     else:
-        if rest:
-            parser.error(f"unrecognized arguments: {' '.join(rest)}")
-        from abs_env.paper import run_report
+        from abs_env.tires import TIRE_MODELS
 
         if args.seeds < 1:
             parser.error("--seeds must be >= 1")
+        if args.tire not in TIRE_MODELS:
+            parser.error(f"--tire: unknown tire model {args.tire!r}; valid: {', '.join(TIRE_MODELS)}")
+        if args.out is not None:
+            from agents.harness import check_writable
+
+            try:
+                check_writable(args.out)
+            except ValueError as err:
+                parser.error(str(err))
+        from abs_env.paper import run_report
+
         out = run_report(args.out, args.tire, args.seeds)
         print(f"\nReport written to {out}/ (summary.md, paper_plant.png, paper_estimates.png)")
 

@@ -16,7 +16,7 @@ import numpy as np
 from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
-from abs_env.core import ABSCore
+from abs_env.core import METRIC_KEYS, ABSCore
 from abs_env.env import action_space, check_actions, observation_space
 
 DEFAULT_INFO_KEYWORDS = ("stopping_distance", "efficiency", "lock_time", "slip_rmse")
@@ -69,16 +69,42 @@ class ABSVecEnv(VecEnv):
     def close(self) -> None:
         pass
 
+    def _indices(self, indices) -> list[int]:
+        """SB3's indices (None: all, an int, or an iterable of ints) as a list, each checked to be in range."""
+        out = list(self._get_indices(indices))
+        for i in out:
+            if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < self.num_envs:
+                raise ValueError(f"indices: {i!r} is not an environment index in 0..{self.num_envs - 1}")
+        return [int(i) for i in out]
+
+    def _owner(self, name: str):
+        return self.core if hasattr(self.core, name) else self
+
+    def _all(self, indices, what: str, name: str) -> list[int]:
+        """The indices, which must cover every environment: the attributes and methods are the shared core's."""
+        idx = self._indices(indices)
+        if set(idx) != set(range(self.num_envs)):
+            raise ValueError(f"{what} {name!r} with indices={indices!r}: the {self.num_envs} environments share one "
+                             "batched core, so its attributes and methods act on all of them; pass indices=None")
+        return idx
+
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
         """The core's attribute (shared by all environments), else the adapter's own (``render_mode``)."""
-        owner = self.core if hasattr(self.core, attr_name) else self
-        return [getattr(owner, attr_name) for _ in self._get_indices(indices)]
+        owner = self._owner(attr_name)
+        return [getattr(owner, attr_name) for _ in self._indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        setattr(self.core, attr_name, value)
+        """Set an attribute of the shared core (else of the adapter) for every environment; a ValueError for a
+        partial set of indices, which the shared core cannot honour."""
+        self._all(indices, "set_attr", attr_name)
+        setattr(self._owner(attr_name), attr_name, value)
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
-        return [getattr(self.core, method_name)(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
+        """Call a method of the shared core once (it acts on every environment); its result once per index. A
+        ValueError for a partial set of indices."""
+        idx = self._all(indices, "env_method", method_name)
+        result = getattr(self.core, method_name)(*method_args, **method_kwargs)
+        return [result for _ in idx]
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
         return [False for _ in self._get_indices(indices)]
@@ -86,7 +112,16 @@ class ABSVecEnv(VecEnv):
 
 def make_vec_env(num_envs: int = 8, seed: int | None = None, monitor: bool = True,
                  info_keywords: Sequence[str] = DEFAULT_INFO_KEYWORDS, **env_kwargs: Any) -> VecEnv:
-    """The SB3 vector env (wrapped in ``VecMonitor`` for episode statistics unless monitor=False)."""
+    """The SB3 vector env (wrapped in ``VecMonitor`` for episode statistics unless monitor=False).
+
+    info_keywords: episode metrics (``abs_env.core.METRIC_KEYS``) that ``VecMonitor`` records; others are a
+    ValueError here, not at the first episode end."""
+    if isinstance(info_keywords, str):
+        raise ValueError(f"info_keywords must be a sequence of metric names, not the string {info_keywords!r}")
+    info_keywords = tuple(info_keywords)
+    bad = [k for k in info_keywords if k not in METRIC_KEYS]
+    if bad:
+        raise ValueError(f"info_keywords: unknown {bad}; valid: {', '.join(METRIC_KEYS)}")
     venv: VecEnv = ABSVecEnv(num_envs, **env_kwargs)
     if seed is not None:
         venv.seed(seed)

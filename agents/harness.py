@@ -147,15 +147,9 @@ def compare(controllers: Sequence[str], estimators: Sequence[str], obs_modes: Se
         if bad or not values:
             raise ValueError(f"{name}s: unknown or empty {bad}; valid: {', '.join(valid)}")
     seeds = _seed_tuple(seeds)
-    if resume and out_dir is None:
-        raise ValueError("resume (--resume) needs out_dir (--out): the folder of the sweep to continue")
-    out_dir = out_dir or Path("runs") / f"compare-{_dt.datetime.now():%Y%m%d-%H%M%S}"
-    if out_dir.is_dir() and any(out_dir.iterdir()) and not resume:
-        raise ValueError(f"{out_dir} exists and is not empty: pass --resume to continue its sweep, "
-                         "or choose another --out folder")
+    out_dir = check_out(out_dir, resume, "compare")
     out_dir.mkdir(parents=True, exist_ok=True)
-    csv_path = out_dir / "results.csv"
-    done = {tuple(r[k] for k in CELL_KEYS) for r in _read_csv(csv_path)} if csv_path.exists() else set()
+    csv_path, done = results_done(out_dir)
     first = (estimators[0], obs_modes[0], scenarios[0])
     traces: dict[str, dict[str, np.ndarray]] = {}
     cells = list(itertools.product(controllers, estimators, obs_modes, scenarios))
@@ -177,6 +171,42 @@ def compare(controllers: Sequence[str], estimators: Sequence[str], obs_modes: Se
     _plot_efficiency(rows, out_dir / "efficiency.png")
     _plot_traces(traces, scenarios[0], seeds[0], out_dir / "traces.png")
     return out_dir
+
+
+def check_out(out_dir: Path | None, resume: bool, command: str = "compare") -> Path:
+    """The run folder of a sweep (default runs/<command>-<time>), before anything is created: a ValueError
+    naming --out for a file, a path under a file, an unwritable place, or (unless resume) a non-empty folder;
+    resume needs out_dir."""
+    if resume and out_dir is None:
+        raise ValueError("resume (--resume) needs out_dir (--out): the folder of the sweep to continue")
+    out_dir = Path(out_dir) if out_dir is not None else Path("runs") / f"{command}-{_dt.datetime.now():%Y%m%d-%H%M%S}"
+    check_writable(out_dir)
+    if out_dir.is_dir() and any(out_dir.iterdir()) and not resume:
+        raise ValueError(f"{out_dir} exists and is not empty: pass --resume to continue its sweep, "
+                         "or choose another --out folder")
+    if resume and (out_dir / "results.csv").exists():
+        _read_csv(out_dir / "results.csv")  # other columns: refused before anything runs
+    return out_dir
+
+
+def check_writable(out_dir: Path) -> None:
+    """A ValueError naming --out unless out_dir is a folder, or can be made as one, in a writable place."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ValueError(f"--out {out_dir}: exists and is not a folder")
+    parent = out_dir
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ValueError(f"--out {out_dir}: {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ValueError(f"--out {out_dir}: {parent} is not writable")
+
+
+def results_done(out_dir: Path) -> tuple[Path, set[tuple]]:
+    """The folder's results.csv and the runs (controller, estimator, obs_mode, scenario, seed) already in it."""
+    csv_path = out_dir / "results.csv"
+    done = {tuple(r[k] for k in CELL_KEYS) for r in _read_csv(csv_path)} if csv_path.exists() else set()
+    return csv_path, done
 
 
 def _seed_tuple(seeds: int | Sequence[int]) -> tuple[int, ...]:
@@ -308,7 +338,7 @@ def target_report(rows: list[dict], estimator: str = "srekf", obs_mode: str = "e
                 continue
             mean, name, v = max(found, key=lambda f: f[0])
             met = mean >= floor and v["unstable"] == 0
-            cells.append(f"{name} | {mean:.3f} [{v['efficiency_low']:.3f}, {v['efficiency_high']:.3f}], "
+            cells.append(f"{name} | {mean:.4f} [{v['efficiency_low']:.4f}, {v['efficiency_high']:.4f}], "
                          f"{v['unstable']}/{v['runs']} unstable | {floor:.2f} | {'met' if met else '**missed**'}")
         if any(c != "– | – | – | –" for c in cells):
             lines.append(f"| {scenario} | " + " | ".join(cells) + " |")

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import csv
-import datetime as _dt
 import shlex
 from pathlib import Path
 
@@ -56,9 +54,15 @@ def _names(value: str) -> tuple[str, ...]:
 
 
 def evaluate(argv: list[str]) -> None:
-    """``abs-env evaluate [--model PATH] [--controllers a,b] [--scenarios a,b] [--seeds N] ...``"""
+    """``abs-env evaluate [--model PATH] [--controllers a,b] [--scenarios a,b] [--seeds N] [--out DIR [--resume]]``
+
+    Every argument is checked and the model loaded before the run folder is made; results.csv there grows by
+    each finished (controller, scenario) as in ``abs-env compare`` (``agents.harness``), so that an interrupted
+    evaluation keeps what finished and ``--resume`` goes on from it."""
+    from abs_env.estimation import ESTIMATORS
+    from abs_env.scenarios import REGISTRY
     from agents.controllers import CONTROLLERS
-    from agents.harness import PRESETS, markdown, parse_seeds, run_cell
+    from agents.harness import PRESETS, _append_csv, _read_csv, check_out, markdown, parse_seeds, results_done, run_cell
     from agents.rl import load_pretrained, RLAgent
     from agents.rollout import run_episodes, threads_limited
 
@@ -81,31 +85,54 @@ def evaluate(argv: list[str]) -> None:
                         "such as 3,10-12 (default: %(default)s)")
     p.add_argument("--estimator", default="srekf")
     p.add_argument("--obs-mode", default="estimated", choices=("estimated", "measured", "true"))
-    p.add_argument("--out", type=Path, help="output folder (default runs/evaluate-<time>)")
+    p.add_argument("--out", type=Path, help="output folder (default runs/evaluate-<time>); results.csv grows as each "
+                                            "scenario finishes. An existing non-empty folder is refused unless --resume")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the evaluation in --out: skip the runs already in its results.csv")
     args = p.parse_args(argv)
     if args.model is None and (args.vecnormalize or args.no_vecnormalize):
         p.error("--vecnormalize and --no-vecnormalize go with --model")
     controllers, scenarios = _names(args.controllers), _names(args.scenarios)
-    bad = [c for c in controllers if c not in CONTROLLERS]
+    bad = [c for c in controllers if c not in classical]
     if bad:
         p.error(f"--controllers: unknown {bad}; valid: {', '.join(classical)}")
+    bad = [s for s in scenarios if s not in REGISTRY]
+    if bad or not scenarios:
+        p.error(f"--scenarios: unknown or empty {bad}; valid: {', '.join(REGISTRY)}")
+    if args.estimator not in ESTIMATORS:
+        p.error(f"--estimator: unknown {args.estimator!r}; valid: {', '.join(ESTIMATORS)}")
     try:
         seeds = parse_seeds(args.seeds)
+        out = check_out(args.out, args.resume, "evaluate")
         vecnormalize = False if args.no_vecnormalize else args.vecnormalize
         agent = RLAgent.load(args.model, vecnormalize) if args.model else load_pretrained()
-        rows = [r for sc in scenarios for r in run_episodes(agent, sc, seeds, args.estimator, args.obs_mode)]
-        with threads_limited(1):  # a few environments per cell: threads would cost more than they give
-            for c in controllers:
-                rows += [r for sc in scenarios for r in run_cell(c, args.estimator, args.obs_mode, sc, seeds)[0]]
     except ValueError as err:
         p.error(str(err))
-    out = args.out or Path("runs") / f"evaluate-{_dt.datetime.now():%Y%m%d-%H%M%S}"
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
+    csv_path, done = results_done(out)
+    head = (args.estimator, args.obs_mode)
+
+    def todo(name: str, scenario: str) -> list[int]:
+        return [s for s in seeds if (name, *head, scenario, s) not in done]
+
+    try:
+        for sc in scenarios:
+            if todo(RLAgent.name, sc):
+                _append_csv(run_episodes(agent, sc, todo(RLAgent.name, sc), args.estimator, args.obs_mode), csv_path)
+        with threads_limited(1):  # a few environments per cell: threads would cost more than they give
+            for c in controllers:
+                for sc in scenarios:
+                    if todo(c, sc):
+                        _append_csv(run_cell(c, args.estimator, args.obs_mode, sc, todo(c, sc))[0], csv_path)
+    except ValueError as err:
+        if created and not any(out.iterdir()):
+            out.rmdir()
+        p.error(str(err))
+    wanted = {(c, *head, sc, s) for c in (RLAgent.name, *controllers) for sc in scenarios for s in seeds}
+    rows = [r for r in _read_csv(csv_path) if (r["controller"], r["estimator"], r["obs_mode"], r["scenario"],
+                                               r["seed"]) in wanted]
     table = markdown(rows)
     (out / "results.md").write_text(table)
-    with (out / "results.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
     print(table)
     print(f"Report written to {out}/ (results.csv, results.md)")

@@ -19,7 +19,10 @@ it) instead of a fresh policy: a fine-tune, under this run's hyperparameters and
 
 from __future__ import annotations
 
+import ast
 import csv
+import math
+import numbers
 import re
 import sys
 from dataclasses import dataclass
@@ -105,8 +108,13 @@ def hyperparams_path(algo: str) -> Path:
 def load_hyperparams(algo: str, path: str | Path | None = None) -> dict[str, Any]:
     """The ``abs_env/ABS-v0`` section (or ``default``) of an RL Zoo hyperparameter YAML file."""
     path = Path(path) if path else hyperparams_path(algo)
-    with path.open() as f:
-        sections = yaml.safe_load(f)
+    try:
+        with path.open() as f:
+            sections = yaml.safe_load(f)
+    except OSError as err:
+        raise ValueError(f"hyperparams {path}: cannot be read ({err.strerror or err})") from None
+    except yaml.YAMLError as err:
+        raise ValueError(f"hyperparams {path}: not valid YAML ({str(err).splitlines()[0]})") from None
     if not isinstance(sections, dict):
         raise ValueError(f"{path}: expected a mapping of env ids to hyperparameters")
     section = sections.get(abs_env.ENV_ID, sections.get("default"))
@@ -126,16 +134,71 @@ def _schedule(value):
     return value
 
 
+def parse_kwargs(text: str, what: str = "policy_kwargs") -> dict[str, Any]:
+    """``"dict(net_arch=[64, 64], log_std_init=-2.5)"`` or ``"{'net_arch': [64, 64]}"`` as a dict, without eval.
+
+    Allowed: ``dict(key=value, ...)`` and dict literals, whose values are literals (numbers, strings, True,
+    False, None, lists, tuples, nested dicts) or ``nn.<Module class>`` (an activation such as ``nn.ReLU``).
+    Anything else (names, other calls, attributes, operators) is a ValueError naming ``what``.
+    """
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as err:
+        raise ValueError(f"{what} {text!r}: not a dict(...) or {{...}} expression ({err.msg})") from None
+
+    def bad(node, why: str) -> ValueError:
+        return ValueError(f"{what} {text!r}: {why} ({ast.unparse(node)!r}); allowed: dict(key=literal, ...), "
+                          "dict literals, numbers, strings, True/False/None, lists, tuples, nn.<Module>")
+
+    def value(node):
+        if isinstance(node, ast.Constant) and not isinstance(node.value, (bytes, complex, type(...))):
+            return node.value
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)) \
+                and isinstance(node.operand, ast.Constant) and isinstance(node.operand.value, (int, float)) \
+                and not isinstance(node.operand.value, bool):
+            return -node.operand.value if isinstance(node.op, ast.USub) else node.operand.value
+        if isinstance(node, ast.List):
+            return [value(e) for e in node.elts]
+        if isinstance(node, ast.Tuple):
+            return tuple(value(e) for e in node.elts)
+        if isinstance(node, (ast.Dict, ast.Call)):
+            return mapping(node)
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "nn":
+            import torch
+
+            cls = getattr(torch.nn, node.attr, None)
+            if isinstance(cls, type) and issubclass(cls, torch.nn.Module):
+                return cls
+            raise bad(node, "not a torch.nn module class")
+        raise bad(node, "not a literal")
+
+    def mapping(node) -> dict:
+        if isinstance(node, ast.Dict):
+            if any(k is None for k in node.keys):
+                raise bad(node, "** unpacking is not allowed")
+            keys = [value(k) for k in node.keys]
+            if not all(isinstance(k, str) for k in keys):
+                raise bad(node, "keys must be strings")
+            return dict(zip(keys, (value(v) for v in node.values)))
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" \
+                and not node.args and all(k.arg is not None for k in node.keywords):
+            return {k.arg: value(k.value) for k in node.keywords}
+        raise bad(node, "only dict(key=value, ...) calls are allowed")
+
+    if not isinstance(tree.body, (ast.Dict, ast.Call)):
+        raise bad(tree.body, "expected dict(...) or {...}")
+    return mapping(tree.body)
+
+
 def algorithm_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
-    """The YAML section as keyword arguments of the SB3 algorithm (RL Zoo conventions)."""
+    """The YAML section as keyword arguments of the SB3 algorithm (RL Zoo conventions; ``policy_kwargs``
+    strings through :func:`parse_kwargs`, not eval)."""
     kwargs = {k: v for k, v in hp.items() if k not in ZOO_KEYS}
     for key in SCHEDULED:
         if key in kwargs:
             kwargs[key] = _schedule(kwargs[key])
     if isinstance(kwargs.get("policy_kwargs"), str):
-        import torch
-
-        kwargs["policy_kwargs"] = eval(kwargs["policy_kwargs"], {"__builtins__": {}, "dict": dict, "nn": torch.nn})
+        kwargs["policy_kwargs"] = parse_kwargs(kwargs["policy_kwargs"])
     if isinstance(kwargs.get("train_freq"), list):
         kwargs["train_freq"] = tuple(kwargs["train_freq"])
     return kwargs
@@ -145,9 +208,55 @@ def _normalize_kwargs(hp: dict[str, Any]) -> dict[str, Any] | None:
     value = hp.get("normalize", False)
     if value is False:
         return None
-    kwargs = {} if value is True else (eval(value, {"__builtins__": {}, "dict": dict}) if isinstance(value, str) else dict(value))
+    if value is True:
+        kwargs = {}
+    elif isinstance(value, str):
+        kwargs = parse_kwargs(value, "normalize")
+    elif isinstance(value, dict):
+        kwargs = dict(value)
+    else:
+        raise ValueError(f"normalize: expected true, false, a mapping or a dict(...) string, got {value!r}")
     kwargs.setdefault("gamma", hp.get("gamma", 0.99))
     return kwargs
+
+
+def _real(value) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(float(value))
+
+
+def _count(name: str, value, low: int) -> int:
+    """value as an int >= low (an integral float such as YAML's 5e6 is fine); else a ValueError naming it."""
+    if not _real(value) or float(value) != int(value) or int(value) < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+def check_hyperparams(hp: dict[str, Any]) -> None:
+    """The YAML section's values that SB3 would take silently or reject only when training: gamma in (0, 1],
+    learning_rate >= 0 (0: weights that cannot move) and clip_range > 0, each a number or lin_<number>;
+    n_envs >= 1, n_timesteps >= 1; policy_kwargs and normalize parse. A ValueError naming the key."""
+    if "gamma" in hp and not (_real(hp["gamma"]) and 0 < hp["gamma"] <= 1):
+        raise ValueError(f"gamma must be a number in (0, 1], got {hp['gamma']!r}")
+    for key in SCHEDULED:
+        if key in hp:
+            value = hp[key]
+            try:
+                start = _schedule(value)(1.0) if isinstance(value, str) else value
+            except ValueError:
+                start = None
+            # learning_rate 0 is allowed: a run that cannot move the weights (a fine-tune's statistics only)
+            if not (_real(start) and (start > 0 or (key == "learning_rate" and start == 0))):
+                low = ">= 0" if key == "learning_rate" else "> 0"
+                raise ValueError(f"{key} must be {low} (a number or 'lin_<number>'), got {value!r}")
+    for key in ("n_envs", "n_timesteps"):
+        if key in hp:
+            _count(key, hp[key], 1)
+    if not isinstance(hp.get("env_kwargs") or {}, dict):
+        raise ValueError(f"env_kwargs must be a mapping, got {hp['env_kwargs']!r}")
+    kwargs = algorithm_kwargs(hp)
+    if not isinstance(kwargs.get("policy_kwargs", {}), dict):
+        raise ValueError(f"policy_kwargs must be a mapping or a dict(...) string, got {hp['policy_kwargs']!r}")
+    _normalize_kwargs(hp)
 
 
 class BrakingEval(BaseCallback):
@@ -239,16 +348,23 @@ def train(algo: str = "ppo", scenario: str | None = None, timesteps: int | None 
     """
     cls = _algo_class(algo)
     hp = load_hyperparams(algo, hyperparams)
+    check_hyperparams(hp)
     env_kwargs = dict(hp.get("env_kwargs") or {})
     if scenario is not None:
         env_kwargs["scenario"] = scenario
-    total = int(timesteps if timesteps is not None else hp["n_timesteps"])
-    n_envs = int(num_envs if num_envs is not None else hp.get("n_envs", 1))
-    for name, value in (("timesteps", total), ("num_envs", n_envs), ("threads", threads)):
-        if value < 1:
-            raise ValueError(f"{name} must be >= 1, got {value}")
-    if eval_freq < 0 or checkpoint_freq < 0:
-        raise ValueError("eval_freq and checkpoint_freq must be >= 0 (0 disables)")
+    total = _count("timesteps", timesteps if timesteps is not None else hp.get("n_timesteps", 0), 1)
+    n_envs = _count("num_envs", num_envs if num_envs is not None else hp.get("n_envs", 1), 1)
+    threads = _count("threads", threads, 1)
+    seed = _count("seed", seed, 0)
+    eval_freq, checkpoint_freq = _count("eval_freq", eval_freq, 0), _count("checkpoint_freq", checkpoint_freq, 0)
+    if eval_freq:
+        eval_seeds = _count("eval_seeds", eval_seeds, 1)
+        if isinstance(eval_scenarios, str):
+            eval_scenarios = (eval_scenarios,)
+        eval_scenarios = tuple(eval_scenarios)
+        bad = [s for s in eval_scenarios if s not in REGISTRY]
+        if bad or not eval_scenarios:
+            raise ValueError(f"eval_scenarios: unknown or empty {bad}; valid: {', '.join(REGISTRY)}")
     _env_kwargs(env_kwargs)  # a bad scenario mix fails here, before anything is built
     if init is not None:
         init = Path(init)
@@ -256,10 +372,27 @@ def train(algo: str = "ppo", scenario: str | None = None, timesteps: int | None 
             raise ValueError(f"init: no such file {init}")
         if resume:
             raise ValueError("init and resume exclude each other (resume goes on from the run's own checkpoint)")
-    if retain_steps < 0 or (retain_steps and not (init is not None and imitate)):
+    retain_steps = _count("retain_steps", retain_steps, 0)
+    if retain_steps and not (init is not None and imitate):
         raise ValueError("retain_steps: >= 0, and only with init and imitate (the initial policy's own actions)")
+    if imitate:
+        from agents.controllers import CONTROLLERS, make_controller
+        from agents.imitation import controller_spec
+
+        if algo != "ppo":
+            raise ValueError("imitate: only PPO policies can be fitted to a controller's actions")
+        name, params = controller_spec(imitate)
+        if name not in CONTROLLERS or name == RLAgent.name:
+            raise ValueError(f"imitate: unknown controller {name!r}; valid: "
+                             f"{', '.join(c for c in CONTROLLERS if c != RLAgent.name)}")
+        make_controller(name, **params)  # unknown parameters fail here
+        imitate_steps = _count("imitate_steps", imitate_steps, 1)
     if imitate_scenario is not None:
         _env_kwargs({"scenario": imitate_scenario})
+    if out is not None:
+        from agents.harness import check_writable
+
+        check_writable(Path(out))
     imitation = {"imitate": imitate, "imitate_steps": imitate_steps, "imitate_scenario": imitate_scenario,
                  "retain_steps": retain_steps}
     with threads_limited(threads):
@@ -280,8 +413,13 @@ def _run(cls, hp, algo, env_kwargs, total, n_envs, seed, out, resume, eval_freq,
     built = _env_kwargs(env_kwargs)  # a scenario mix as a ScenarioMix
     label = built.get("scenario", "straight_dry")
     out = out if out else Path("runs") / f"train-{algo}-{label if isinstance(label, str) else 'mix'}-seed{seed}"
-    out.mkdir(parents=True, exist_ok=True)
-    venv = make_vec_env(num_envs=n_envs, seed=seed, **built)
+    from agents.harness import check_writable
+
+    check_writable(out)
+    try:  # the environment's keyword arguments are checked by the core: a bad one is a ValueError here
+        venv = make_vec_env(num_envs=n_envs, seed=seed, **built)
+    except TypeError as err:
+        raise ValueError(f"env_kwargs: {err}") from None
     norm = _normalize_kwargs(hp)
     last = _last_checkpoint(out / "checkpoints") if resume else None
     if resume and last is None:
@@ -301,7 +439,11 @@ def _run(cls, hp, algo, env_kwargs, total, n_envs, seed, out, resume, eval_freq,
                 print(f"observation statistics from {vn_path}", flush=True)
             else:
                 venv = VecNormalize(venv, **norm)
-        model = cls(env=venv, seed=seed, device="cpu", verbose=0, tensorboard_log=str(out / "tb"), **algorithm_kwargs(hp))
+        try:
+            model = cls(env=venv, seed=seed, device="cpu", verbose=0, tensorboard_log=str(out / "tb"),
+                        **algorithm_kwargs(hp))
+        except (TypeError, AssertionError) as err:  # an unknown hyperparameter, or one SB3 asserts on
+            raise ValueError(f"hyperparameters of {algo}: {err}") from None
         done = 0
         if init is not None:
             model.set_parameters(str(init), exact_match=True, device="cpu")
@@ -320,6 +462,7 @@ def _run(cls, hp, algo, env_kwargs, total, n_envs, seed, out, resume, eval_freq,
             fit = dict(epochs=15, learning_rate=3e-4, update_stats=False) if init is not None else {}
             mse = clone(model, obs, actions, seed=seed, **fit)
             print(f"imitation of {imitate}: {len(obs)} samples, mse {mse:.4g}", flush=True)
+    out.mkdir(parents=True, exist_ok=True)  # only now: a configuration refused above leaves no folder
     (out / "config.yml").write_text(yaml.safe_dump({
         "algo": algo, "hyperparams": hp, "env_kwargs": env_kwargs, "timesteps": total, "num_envs": n_envs,
         "seed": seed, "imitate": imitate, "imitate_steps": imitate_steps if imitate else None,

@@ -238,8 +238,8 @@ def test_target_report_picks_the_best_continuous_controller_and_fails_unstable_c
     rows += [_row("rule_based", "split_mu", s, efficiency=0.80) for s in range(2)]
     report = harness.target_report(rows)
     dry = next(line for line in report.splitlines() if line.startswith("| straight_dry"))
-    assert "pi_slip | 0.975" in dry and "0/2 unstable | 0.97 | met" in dry  # sliding_mode: 0.495 with its spin
-    assert "rule_based | 0.910" in dry and dry.endswith("| 0.90 | met |")
+    assert "pi_slip | 0.9750" in dry and "0/2 unstable | 0.97 | met" in dry  # sliding_mode: 0.495 with its spin
+    assert "rule_based | 0.9100" in dry and dry.endswith("| 0.90 | met |")
     split = next(line for line in report.splitlines() if line.startswith("| split_mu"))
-    assert split.startswith("| split_mu | – | – | – | – | rule_based | 0.800") and "**missed**" in split
+    assert split.startswith("| split_mu | – | – | – | – | rule_based | 0.8000") and "**missed**" in split
     assert harness.target_report([_row("no_abs", "straight_dry")]) == ""
