@@ -292,6 +292,7 @@ def test_a_yaml_mapping_of_policy_kwargs_trains_as_the_string(tmp_path):
 
 SPAWN = """
 import functools, multiprocessing as mp, sys
+import numpy as np
 import gymnasium as gym
 from stable_baselines3.common.vec_env import SubprocVecEnv
 
