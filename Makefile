@@ -8,13 +8,15 @@ STAMP  := $(VENV)/.installed
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --upgrade pip
+	# setuptools >= 77 (pyproject's SPDX license) in the venv too: tests/test_packaging.py builds the wheel without isolation.
+	$(BIN)/python -m pip install --upgrade pip "setuptools>=77"
 	# The CPU build of torch first, so that stable-baselines3 does not pull a CUDA build.
 	$(BIN)/python -m pip install "torch==2.13.0"
 	$(BIN)/python -m pip install -e ".[dev]"
 	touch $(STAMP)
 
 run: $(STAMP)
+	$(BIN)/abs-env warmup
 	$(BIN)/abs-env paper
 	$(BIN)/abs-env compare --preset quick
 

@@ -11,9 +11,16 @@ the module named in them: ``gym.make("abs_env:abs_env/ABS-v0")`` (or ``"abs_env:
 imports ``abs_env`` first; Gymnasium 1.x has no registration entry point that would do it.
 """
 
+from importlib import metadata as _metadata
+
 import gymnasium as _gym
 
 from abs_env.observation import decode_obs
+
+try:
+    __version__ = _metadata.version("abs-env")
+except _metadata.PackageNotFoundError:  # a source tree on sys.path that is not installed
+    __version__ = "0.0.0+unknown"
 
 ENV_ID = "abs_env/ABS-v0"
 ENV_ID_V1 = "abs_env/ABS-v1"
@@ -38,7 +45,7 @@ if ENV_ID_V1 not in _gym.registry:
     # so the v1 spec does not declare one. Both ids resolve as usual.
     _gym.registry[ENV_ID_V1].version = None
 
-__all__ = ["ENV_ID", "ENV_ID_V1", "decode_obs"]
+__all__ = ["ENV_ID", "ENV_ID_V1", "__version__", "decode_obs"]
 
 
 def __getattr__(name: str):

@@ -1,5 +1,5 @@
 """The ``abs-env`` command line: ``paper``, ``compare``, ``train``, ``evaluate``, ``bench``, ``bounds``, ``validate``,
-``params``, ``scenarios``, ``tires``."""
+``params``, ``scenarios``, ``tires``, ``warmup``; ``--version``."""
 
 from __future__ import annotations
 
@@ -36,10 +36,17 @@ def _peek(rest: list[str], flag: str, kind):
     return getattr(known, flag.lstrip("-").replace("-", "_"))
 
 
+def _version() -> str:
+    from abs_env import __version__
+
+    return __version__
+
+
 def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     parser = argparse.ArgumentParser(prog="abs-env", allow_abbrev=False,
                                      description="ABS research environment: plant, estimators, benchmarks.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
     paper = sub.add_parser("paper", help="the paper's manoeuvre: plant numbers, estimator accuracy and flops, plots",
                            allow_abbrev=False)
@@ -75,8 +82,10 @@ def main(argv: list[str] | None = None) -> None:
                    allow_abbrev=False)
     sub.add_parser("validate", help="plant validation against analytic physics (table of numbers)", add_help=False,
                    allow_abbrev=False)
+    sub.add_parser("warmup", help="compile the numba kernels a run uses (once per machine; later runs load them)",
+                   allow_abbrev=False)
     args, rest = parser.parse_known_args(argv)
-    if args.command in ("compare", "params", "scenarios", "paper") and rest:
+    if args.command in ("compare", "params", "scenarios", "paper", "warmup") and rest:
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
     if args.command in ("train", "evaluate"):
         from agents import rl_cli
@@ -110,6 +119,10 @@ def main(argv: list[str] | None = None) -> None:
             parser.error(str(err))
         print((out / "results.md").read_text())
         print(f"Report written to {out}/ (results.csv, results.md, efficiency.png, traces.png)")
+    elif args.command == "warmup":
+        from abs_env.warmup import warmup
+
+        warmup()
     elif args.command == "params":
         from abs_env.vehicle import VehicleParams
 
