@@ -89,7 +89,7 @@ class ABSEnv(gym.Env):
     the observation never sees unless `obs_mode="true"`; `info["estimate"]` holds the
     estimator's output and its standard deviations (`info["estimate"]["std"]`).
 
-    `ABS-v0` is the interface of SPEC §6, in which the classical controllers of
+    `ABS-v0` is the first interface, in which the classical controllers of
     `agents.controllers` and the shipped RL policy act. For reinforcement learning from scratch,
     `ABS-v1` (:class:`ABSEnvV1`) has an action map, observation features and a reward chosen for it.
 
@@ -419,7 +419,7 @@ class ABSEnvV1(ABSEnv):
     | version | changes |
     |---|---|
     | v1 | action as a fraction of the driver's demand on a log scale (neutral +1); 38 observations (v0's 30, then the last action and Fx / Fz); a dense reward with friction use, heading and an unfinished-stop charge; `spec.max_episode_steps` through `TimeLimit`; `render_fps` = control rate; `info["scenario"]` at reset (docs/env_card.md) |
-    | v0 | initial version (SPEC §6); unchanged and still registered: the classical controllers and the shipped policy act in it |
+    | v0 | initial version; unchanged and still registered: the classical controllers and the shipped policy act in it |
     """
 
     interface = "v1"
