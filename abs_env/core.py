@@ -37,9 +37,10 @@ LOCK_SPEED = 3.0  # m/s: locks below this speed are neither penalised nor counte
 VALVE_RATES = np.array([-30000.0, 0.0, 15000.0])  # N m/s of command change for dump, hold, build
 TRUE_KEYS = ("t", "x", "y", "psi", "vx", "vy", "r", "ax", "ay", "omega", "slip", "slip_angle", "Fx", "Fy", "Fz",
              "brake_torque", "distance", "mu")
-METRIC_KEYS = ("stopped", "stopping_distance", "ideal_distance", "efficiency", "slip_rmse", "lock_time", "max_yaw_rate_error",
-               "lateral_deviation", "heading_change", "max_sideslip", "unstable", "vx_rmse", "vy_rmse", "r_rmse", "slip_est_rmse", "Fx_rmse",
-               "Fyf_rmse", "Fyr_rmse", "duration", "initial_speed", "nis_mean", "nees_mean")
+METRIC_KEYS = ("stopped", "stopping_distance", "ideal_distance", "efficiency", "slip_rmse", "lock_time",
+               "max_yaw_rate_error", "lateral_deviation", "heading_change", "max_sideslip", "unstable", "vx_rmse",
+               "vy_rmse", "r_rmse", "slip_est_rmse", "Fx_rmse", "Fyf_rmse", "Fyr_rmse", "duration", "initial_speed",
+               "nis_mean", "nees_mean")
 EST_ERROR_KEYS = ("vx_rmse", "vy_rmse", "r_rmse", "slip_est_rmse", "Fx_rmse", "Fyf_rmse", "Fyr_rmse")
 Y_CHANNELS = slice(AX, OMEGA + 4)  # the estimator's y = [ax, ay, r, ω×4] = sensor channels 0-6 (a view)
 
