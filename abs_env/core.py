@@ -8,7 +8,6 @@ unless ``obs_mode="true"``.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from typing import Union
@@ -62,16 +61,12 @@ class RewardWeights(I.Weights):
     jerk: float = 0.01  # per squared change of the normalised action
 
 
-@functools.lru_cache(maxsize=1024)
-def _peak_slip(tire, load: float, mu: float, surface: int) -> float:
-    """Braking slip (< 0, ISO) of the tire's peak friction: cached, the search is numeric."""
-    return float(tire.peak(load, mu, surface)[0])
-
-
-@functools.lru_cache(maxsize=1024)
-def _peak_mu(tire, load: float, mu: float, surface: int) -> float:
-    """Peak friction coefficient of the tire on a surface (ABS-v1's friction-use reward)."""
-    return float(tire.peak(load, mu, surface)[1])
+def _per_rule(table: np.ndarray, i: int, values: list[float]) -> np.ndarray:
+    """`table` (N, rules) with row i's first len(values) entries set, widened with zeros if needed."""
+    if len(values) > table.shape[1]:
+        table = np.pad(table, ((0, 0), (0, len(values) - table.shape[1])))
+    table[i, : len(values)] = values
+    return table
 
 
 def _choice(name: str, value, valid) -> None:
@@ -310,13 +305,10 @@ class ABSCore:
             acc[i, K.A_IDEAL] = ideal[j]
             acc[i, K.A_LANE] = lanes[j]
             rows = s.friction_map.to_array()
-            if len(rows) > self._rule_peak_slip.shape[1]:
-                self._rule_peak_slip = np.pad(self._rule_peak_slip, ((0, 0), (0, len(rows) - self._rule_peak_slip.shape[1])))
-            self._rule_peak_slip[i, : len(rows)] = [-_peak_slip(self.car.tire, self._mean_load, row[6], int(row[5])) for row in rows]
+            peaks = [M.surface_peak(self.car.tire, self._mean_load, row[6], int(row[5])) for row in rows]
+            self._rule_peak_slip = _per_rule(self._rule_peak_slip, i, [slip for slip, _ in peaks])
             if self.v1:
-                if len(rows) > self._rule_peak_mu.shape[1]:
-                    self._rule_peak_mu = np.pad(self._rule_peak_mu, ((0, 0), (0, len(rows) - self._rule_peak_mu.shape[1])))
-                self._rule_peak_mu[i, : len(rows)] = [_peak_mu(self.car.tire, self._mean_load, row[6], int(row[5])) for row in rows]
+                self._rule_peak_mu = _per_rule(self._rule_peak_mu, i, [mu for _, mu in peaks])
             self._set_profiles(i, s)
         self._steps[idx] = 0
         self._max_steps[idx] = [max(1, int(round(s.duration / self.control_dt))) for s in scen]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -50,6 +51,14 @@ def stopping_distance(distance: np.ndarray, vx: np.ndarray, onset: int = 0, stop
         return 0.0
     frac = (vx[k - 1] - stop_speed) / (vx[k - 1] - vx[k])
     return float(distance[k - 1] + frac * (distance[k] - distance[k - 1]) - distance[onset])
+
+
+@functools.lru_cache(maxsize=1024)
+def surface_peak(tire: TireModel, load: float, mu: float, surface: int) -> tuple[float, float]:
+    """The tyre's pure-braking peak on a surface at a load (N): its braking slip (> 0) and its peak
+    friction coefficient. Cached: the search is numeric and every reset asks again."""
+    slip, mu_peak = tire.peak(load, mu, surface)
+    return -float(slip), float(mu_peak)
 
 
 def demand_breakpoints(scenario: Scenario, brake_max: np.ndarray, dt: float = IDEAL_DT) -> tuple[np.ndarray, np.ndarray]:
@@ -171,7 +180,7 @@ def ideal_distance(scenario: Scenario, tire: TireModel, params: VehicleParams, d
     road = scenario.friction_map
     rules = road.to_array()
     loads = params.static_wheel_loads
-    peaks = np.array([tire.peak(float(loads.mean()), row[6], int(row[5]))[1] for row in rules])
+    peaks = np.array([surface_peak(tire, float(loads.mean()), row[6], int(row[5]))[1] for row in rules])
     offsets = np.stack([params.corner_x, params.corner_y], axis=1)
     times, torques = demand_breakpoints(scenario, params.brake_max)
     times = times + delay

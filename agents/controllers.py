@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from abs_env import decode_obs
+from abs_env.metrics import surface_peak
 from abs_env.road import SURFACE_NAMES, SURFACES
 from abs_env.tires import get_tire
 from abs_env.vehicle import VehicleParams
@@ -55,11 +56,9 @@ _TRANSFER_SIGN = np.array([-1.0, -1.0, 1.0, 1.0])  # longitudinal load transfer:
 def _peak_table() -> tuple[np.ndarray, np.ndarray]:
     """The default (STI) tyre's pure-braking peak on each named surface: peak friction (ascending)
     and the slip (> 0) where it lies, the curve a surface-following set-point reads."""
-    tire = get_tire("sti")
-    load = float(_P.static_wheel_loads.mean())
-    peaks = sorted((float(tire.peak(load, mu, SURFACE_NAMES.index(name))[1]),
-                    -float(tire.peak(load, mu, SURFACE_NAMES.index(name))[0])) for name, mu in SURFACES.items())
-    return np.array([p[0] for p in peaks]), np.array([p[1] for p in peaks])
+    tire, load = get_tire("sti"), float(_P.static_wheel_loads.mean())
+    peaks = sorted(surface_peak(tire, load, mu, SURFACE_NAMES.index(name))[::-1] for name, mu in SURFACES.items())
+    return np.array([mu for mu, _ in peaks]), np.array([slip for _, slip in peaks])
 
 
 PEAK_MU, PEAK_SLIP = _peak_table()
