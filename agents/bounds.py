@@ -23,14 +23,13 @@ import numpy as np
 from scipy.optimize import brentq
 
 import abs_env
-from abs_env.metrics import ideal_distance
+from abs_env.metrics import ideal_distance, surface_peak
 from abs_env.road import SURFACE_NAMES, SURFACES
 from abs_env.scenarios import REGISTRY
 from abs_env.tires import get_tire
 from abs_env.vehicle import VehicleParams
 from agents.controllers import make_controller
-
-CONTROL_DT = 0.01  # s: the environment's default control period
+from agents.harness import CONTROL_DT
 
 
 @dataclass(frozen=True)
@@ -49,8 +48,8 @@ def measure_apply(seed: int = 0) -> Apply:
     obs, _ = env.reset(seed=seed)
     controller = make_controller("pi_slip", target_slip=0.15, follow_surface=False)
     car, tire = VehicleParams.paper_sedan(), get_tire("sti")
-    mu_peak = float(tire.peak(float(car.static_wheel_loads.mean()), SURFACES["dry_asphalt"],
-                              SURFACE_NAMES.index("dry_asphalt"))[1])
+    mu_peak = surface_peak(tire, float(car.static_wheel_loads.mean()), SURFACES["dry_asphalt"],
+                           SURFACE_NAMES.index("dry_asphalt"))[1]
     use = 1.0
     while True:
         obs, _, terminated, truncated, info = env.step(controller.predict(obs)[0])

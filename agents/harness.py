@@ -22,6 +22,7 @@ from tqdm import tqdm
 
 from abs_env.core import METRIC_KEYS
 from abs_env.estimation import ESTIMATORS
+from abs_env.metrics import surface_peak
 from abs_env.road import SURFACE_NAMES, SURFACES
 from abs_env.scenarios import REGISTRY
 from abs_env.tires import get_tire
@@ -112,7 +113,7 @@ def recovery_time(trace: dict[str, np.ndarray], new_surface: str, tire: str = "s
     if new_surface not in SURFACES:
         raise ValueError(f"unknown surface {new_surface!r}; valid: {', '.join(SURFACES)}")
     loads = VehicleParams.paper_sedan().static_wheel_loads
-    peak = float(get_tire(tire).peak(float(loads.mean()), SURFACES[new_surface], SURFACE_NAMES.index(new_surface))[1])
+    peak = surface_peak(get_tire(tire), float(loads.mean()), SURFACES[new_surface], SURFACE_NAMES.index(new_surface))[1]
     target = fraction * GRAVITY * peak
     t, decel = np.asarray(trace["t"]), -np.asarray(trace["ax"])
     on = np.flatnonzero(np.all(np.isclose(np.asarray(trace["mu"]), SURFACES[new_surface]), axis=1))
