@@ -19,13 +19,13 @@ from __future__ import annotations
 
 import inspect
 import math
-import numbers
 from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
 from abs_env import decode_obs
+from abs_env.checks import is_real
 from abs_env.metrics import surface_peak
 from abs_env.road import SURFACE_NAMES, SURFACES
 from abs_env.tires import get_tire
@@ -42,8 +42,7 @@ DT_RANGE = (0.001, 0.02)  # s: the control periods the environment allows (``con
 def _check(name: str, value, lo: float, hi: float, unit: str = "", inf_ok: bool = False) -> float:
     """``value`` as a float if it is a real number (not a bool) in [lo, hi] (or inf where
     ``inf_ok``); otherwise ValueError naming the parameter and its range."""
-    number = isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
-    if not (number and (lo <= value <= hi or (inf_ok and value == math.inf))):
+    if not (is_real(value) and (lo <= value <= hi or (inf_ok and value == math.inf))):
         unit = f" {unit}" if unit else ""
         raise ValueError(f"{name} must be a number in [{lo:g}, {hi:g}]{unit}{' or inf' if inf_ok else ''}, "
                          f"got {value!r}")
