@@ -40,7 +40,7 @@ TRUE_KEYS = ("t", "x", "y", "psi", "vx", "vy", "r", "ax", "ay", "omega", "slip",
 METRIC_KEYS = ("stopped", "stopping_distance", "ideal_distance", "efficiency", "slip_rmse", "lock_time",
                "max_yaw_rate_error", "lateral_deviation", "heading_change", "max_sideslip", "unstable", "vx_rmse",
                "vy_rmse", "r_rmse", "slip_est_rmse", "Fx_rmse", "Fyf_rmse", "Fyr_rmse", "duration", "initial_speed",
-               "nis_mean", "nees_mean")
+               "nis_mean", "nis_ratio", "nees_mean")
 EST_ERROR_KEYS = ("vx_rmse", "vy_rmse", "r_rmse", "slip_est_rmse", "Fx_rmse", "Fyf_rmse", "Fyr_rmse")
 Y_CHANNELS = slice(AX, OMEGA + 4)  # the estimator's y = [ax, ay, r, ω×4] = sensor channels 0-6 (a view)
 
@@ -434,5 +434,6 @@ class ABSCore:
             "initial_speed": a[:, K.A_SPEED0].copy(),
         }
         if self.estimator.has_covariance:
-            out.update(nis_mean=a[:, K.A_NIS] / n_est, nees_mean=a[:, K.A_NEES] / n_est)
+            used = np.maximum(self.estimator.channels_used, 1.0)  # the NIS's expectation, summed over the steps
+            out.update(nis_mean=a[:, K.A_NIS] / n_est, nis_ratio=a[:, K.A_NIS] / used, nees_mean=a[:, K.A_NEES] / n_est)
         return {k: np.where(done, v, 0.0) for k, v in out.items()}

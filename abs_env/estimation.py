@@ -37,8 +37,11 @@ class EstimatorStage:
         self.current = {"vx": zeros.copy(), "vy": zeros.copy(), "r": zeros.copy(), "omega": np.zeros((num_envs, 4)),
                         "Fx": np.zeros((num_envs, 4)), "Fyf": zeros.copy(), "Fyr": zeros.copy(),
                         "slip": np.zeros((num_envs, 4)), "nis": zeros.copy(),
+                        "sensor_ok": np.ones((num_envs, 12), dtype=bool), "rejected": np.zeros(num_envs, np.int64),
                         "std": {k: ones.copy() for k in ("vx", "vy", "r", "Fyf", "Fyr")}}
         self.current["std"].update(omega=np.ones((num_envs, 4)), Fx=np.ones((num_envs, 4)), slip=np.ones((num_envs, 4)))
+        #: Measurement rows used by the updates since each environment's reset (the NIS's expectation, summed).
+        self.channels_used = np.zeros(num_envs)
 
     def reset(self, indices: np.ndarray, vx0: np.ndarray, omega0: np.ndarray) -> None:
         """Restart the estimates of `indices` from free rolling at vx0 (m/s) with wheel speeds omega0 (rad/s).
@@ -52,6 +55,8 @@ class EstimatorStage:
         c["vx"][indices], c["vy"][indices], c["r"][indices] = vx0, 0.0, 0.0
         c["omega"][indices] = omega0
         c["Fx"][indices], c["Fyf"][indices], c["Fyr"][indices], c["nis"][indices] = 0.0, 0.0, 0.0, 0.0
+        c["sensor_ok"][indices], c["rejected"][indices] = True, 0
+        self.channels_used[indices] = 0.0
         p = self.estimator.params
         c["slip"][indices] = slip(vx0, 0.0, 0.0, omega0, np.zeros(len(indices)), p)
         std = self.estimator.default_std0
@@ -64,9 +69,14 @@ class EstimatorStage:
         """One estimator period for every environment; returns the estimate dict (public signs).
 
         The dict is new each step (the arrays are not overwritten later); estimators without a
-        covariance keep their last reported std (the prior) and NIS 0.
+        covariance keep their last reported std (the prior) and NIS 0. ``sensor_ok`` (N, 12) bool:
+        the sensor channels (``abs_env.sensors.CHANNELS``) the estimator has not declared faulty;
+        ``rejected`` (N,) int: the samples it has left out since the reset (``estimators.guard``).
         """
-        out = self.estimator.step(brake_torque, y, steer)
+        est = self.estimator
+        out = est.step(brake_torque, y, steer)
+        out["sensor_ok"], out["rejected"] = est.sensor_ok, est.rejected
+        self.channels_used += est.channels_used
         if not self.has_covariance:  # copies: the infos of consecutive steps share no array
             out["std"] = {k: v.copy() for k, v in self.current["std"].items()}
             out["nis"] = self.current["nis"].copy()

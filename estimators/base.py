@@ -110,6 +110,22 @@ class BatchEstimator:
             raise ValueError("std0 must be positive")
         self._set_prior(X, np.array(std), idx)
 
+    @property
+    def sensor_ok(self) -> np.ndarray:
+        """(N, 12) bool: sensor channels not declared faulty (ax, ay, r, ω fl..rr, δ, Tb fl..rr);
+        all True for an estimator that does not screen its inputs."""
+        return np.ones((self.num_vehicles, 12), dtype=bool)
+
+    @property
+    def rejected(self) -> np.ndarray:
+        """(N,) int64: samples rejected since reset (0 for an estimator that does not screen its inputs)."""
+        return np.zeros(self.num_vehicles, dtype=np.int64)
+
+    @property
+    def channels_used(self) -> np.ndarray:
+        """(N,) int64: measurement rows of the last update, the NIS's expectation (``n_meas``)."""
+        return np.full(self.num_vehicles, self.n_meas, dtype=np.int64)
+
     def _set_prior(self, X: np.ndarray, std: np.ndarray, idx: np.ndarray) -> None:
         """Set the prior of vehicles idx: estimates X (len, 13) and uncorrelated stds (len, 13)."""
         raise NotImplementedError

@@ -82,7 +82,7 @@ def run(repeats: int = 7, variant: str = "observable") -> list[dict]:
 
 
 @njit(cache=True, **NO_REFCOUNT)
-def _no_op(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, rbuf):
+def _no_op(Tb, Y, steer, scalars, vectors, inn, X, S, G, prm, buf, rbuf):
     """Takes the one-vehicle kernel's arguments and does nothing: the cost of the call itself."""
     return 0
 

@@ -29,7 +29,7 @@ import types
 import numpy as np
 from numba.core.registry import CPUDispatcher
 
-from . import kinematics, linalg, model, outputs, srekf
+from . import guard, kinematics, linalg, model, outputs, srekf
 from .params import EstimatorParams
 
 PAPER_FLOPS = 38_569
@@ -141,7 +141,7 @@ def _pure(modules) -> dict:
     return {k[1]: v for k, v in pure.items()}
 
 
-_KERNELS = _pure([kinematics, linalg, model, srekf])
+_KERNELS = _pure([guard, kinematics, linalg, model, srekf])
 
 
 def _counting(a) -> np.ndarray:
@@ -163,8 +163,8 @@ def _example(variant: str, params: EstimatorParams, dt: float):
     est.reset(vx0=20.0, r0=0.1, vy0=0.2)
     Tb = np.full((1, 4), 700.0)
     y = np.array([[-6.0, 2.0, 0.1, 58.0, 59.0, 57.0, 58.5]])
-    for _ in range(100):
-        est.step(Tb, y, 0.05)
+    for k in range(100):  # the observable variant leaves out repeated samples (estimators.guard): vary them
+        est.step(Tb, y if variant == "paper" else y + 0.01 * (k % 3), 0.05)
     return est.x.astype(np.float64), est.S.astype(np.float64), Tb, y, np.array([0.05])
 
 
@@ -192,8 +192,11 @@ def count_srekf_step(variant: str = "observable", params: EstimatorParams | None
     res = tuple(a.astype(object) for a in outputs.empty(1, p))
     prm, buf = params.packed(dt).tolist(), np.zeros((1, srekf.scratch_size(p)), object)
     _KERNELS["_set_up_models"](buf, prm, p, False)  # once per estimator, not counted
+    G = np.zeros((1, guard.WIDTH))  # the guard's row (estimators.guard), its counters' arithmetic counted too
+    guard.reset_rows(G, np.arange(1))
+    G = _counting(G)
     Flop.reset()
-    _KERNELS["_run_range"](0, 1, Xc, Sc, _counting(Tb), _counting(y), _counting(steer), prm, p, res, buf[0],
+    _KERNELS["_run_range"](0, 1, Xc, Sc, G, _counting(Tb), _counting(y), _counting(steer), prm, p, res, buf[0],
                            np.zeros(srekf.REPORT_ROWS + 1, object))  # fmt: skip
     return _tally()
 

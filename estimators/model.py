@@ -73,6 +73,10 @@ and the ax bias alone would otherwise carry the estimate below zero near standst
   makes vy observable on straight roads as well. With locked wheels on an axle, ``ay`` and
   ``r`` alone cannot separate that axle's lateral force from its left/right ``Fx``
   difference, so a cornering link that stayed on there would bias both.
+  At low speed the slip angle ``δ - (vy + Lf r)/V̄x`` means nothing (a steered car at rest has
+  none, and its tyres carry no force): below ``link_lat_fade_speed`` (3 m/s) ``Cα`` in the link is
+  scaled by ``v̂x / link_lat_fade_speed``, so that at rest the link says ``Fy = 0``. Without it a
+  car steered by 0.05 rad at standstill was estimated to carry ``Cα δ``, 3-4 kN.
 
 Both relations hold only near zero slip, which their state-dependent noise expresses.
 """
@@ -105,6 +109,7 @@ _vmin, _cs, _ca = IDX["slip_v_min"], IDX["slip_stiffness"], IDX["cornering_stiff
 _lv, _ls, _lg, _lrng = IDX["link_speed_std"], IDX["link_slip_std"], IDX["link_slip_gain"], IDX["link_slip_range"]
 _lf, _lsat, _lsr = IDX["link_force_gain"], IDX["link_sat_gain"], IDX["link_sat_ratio"]
 _lat, _latg, _lats = IDX["link_lat_std"], IDX["link_lat_gain"], IDX["link_lat_slip_gain"]
+_lfade = IDX["link_lat_fade_speed"]
 
 
 @njit(cache=True, **NO_REFCOUNT)
@@ -233,10 +238,11 @@ def build_step_entries(X, Tb, y_meas, steer, prm, n_meas, A, b, C, dv, y):
             sat = max(abs(s_hat) - prm[_lsr] * abs(X[7 + i]) / (prm[_cs] * Fz) - noise, 0.0)
         dv[row] = prm[_lv] + vbar * (prm[_ls] + prm[_lg] * grow + prm[_lf] * rho * rho + prm[_lsat] * sat)
     vx_bar = max(X[0], vmin)
+    fade = min(max(X[0], 0.0) / prm[_lfade], 1.0)  # the slip-angle terms fade out towards rest (docstring)
     for j in range(2):
         row = 11 + j
         Fz = 2.0 * (prm[_Fzf] if j == 0 else prm[_Fzr])
-        Ca = prm[_ca] * Fz
+        Ca = fade * prm[_ca] * Fz
         C[row, 1] = Ca / vx_bar
         C[row, 2] = (Lf if j == 0 else -Lr) * Ca / vx_bar
         rho = abs(X[11 + j]) / (prm[_mu] * Fz)

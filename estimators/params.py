@@ -47,6 +47,25 @@ _RANGES: tuple[tuple[str, float, float], ...] = (
     ("link_lat_gain", 0.0, 1e3),
     ("link_lat_slip_gain", 0.0, 1e3),
 )
+#: Fields added since: packed after the derived values (:data:`PACKED`), so that the index of every
+#: earlier entry, which compiled kernels cached on disk hold as a constant, stays what it was.
+_ADDED_RANGES: tuple[tuple[str, float, float], ...] = (
+    ("link_lat_fade_speed", 0.0, 100.0),
+    ("gate_sigma", 0.0, 1e3),
+    ("stale_sigma", 0.0, 1e3),
+    ("wheel_proxy_std", 0.0, 100.0),
+    ("wheel_proxy_slope", 0.0, 1.0),
+    ("wheel_proxy_margin", 0.0, 1e4),
+    ("fault_samples", 0.0, 1e4),
+    ("readmit_samples", 0.0, 1e4),
+    ("accel_max", 0.0, 1e3),
+    ("yaw_rate_max", 0.0, 100.0),
+    ("omega_max", 0.0, 1e4),
+    ("steer_max", 0.0, 3.2),
+    ("brake_max", 0.0, 1e6),
+    ("brake_jump", 0.0, 1e6),
+    ("steer_jump", 0.0, 10.0),
+)
 
 
 @dataclass(frozen=True)
@@ -99,6 +118,23 @@ class EstimatorParams:
     force utilisation and ``link_lat_slip_gain`` [1] its growth, in axle loads, per unit of
     the axle's larger slip beyond ``link_slip_range`` (default as ``link_slip_gain``: on a
     locked axle the lateral link is about five axle loads wide, i.e. off).
+    ``link_lat_fade_speed`` [m/s]: below it the slip-angle terms of the lateral link fade out
+    linearly with the speed estimate (at rest the link says Fy = 0: a steered car at standstill
+    has no slip angle, whatever δ; :mod:`estimators.model`).
+
+    Sensor screening of the default (``observable``) :class:`estimators.SquareRootEKF`
+    (:mod:`estimators.guard`): ``gate_sigma`` [1] the gate on a fresh sample's residual against
+    the prediction, in innovation stds; ``stale_sigma`` [1] the same for a sample that repeats the
+    channel's previous one exactly (a held or frozen value, never used); ``fault_samples`` and
+    ``readmit_samples`` [samples] the persistence that declares a channel faulty and re-admits
+    it; ``wheel_proxy_std`` [rad/s] the std of the stand-in for a faulty wheel speed (the speed of the
+    other wheel on its axle at the same slip velocity, slower by ``wheel_proxy_slope`` [rad/s per N m]
+    times the wheel's brake torque in excess of its partner's less ``wheel_proxy_margin`` [N m], so that
+    a slip controller settles that wheel's torque that much below its partner's); plausible ranges ``|ax|, |ay| <= accel_max`` [m/s^2], ``|r| <= yaw_rate_max`` [rad/s],
+    ``-3 sigma_omega <= ω <= omega_max`` [rad/s], ``|δ| <= steer_max`` [rad],
+    ``-brake_jump <= Tb <= brake_max`` [N m]; an input that moves by more than ``brake_jump``
+    [N m] (brake) or ``steer_jump`` [rad] (steering) in one sample is a spike (the actuators are
+    rate-limited far below that).
     """
 
     m: float = 1301.0
@@ -133,9 +169,24 @@ class EstimatorParams:
     link_lat_std: float = 1.0
     link_lat_gain: float = 0.5
     link_lat_slip_gain: float = 5.0
+    link_lat_fade_speed: float = 3.0
+    gate_sigma: float = 10.0
+    stale_sigma: float = 1.0
+    wheel_proxy_std: float = 0.5
+    wheel_proxy_slope: float = 0.005
+    wheel_proxy_margin: float = 200.0
+    fault_samples: float = 10.0
+    readmit_samples: float = 10.0
+    accel_max: float = 30.0
+    yaw_rate_max: float = 3.0
+    omega_max: float = 400.0
+    steer_max: float = 1.0
+    brake_max: float = 1e4
+    brake_jump: float = 1000.0
+    steer_jump: float = 0.2
 
     def __post_init__(self) -> None:
-        for name, lo, hi in _RANGES:
+        for name, lo, hi in _RANGES + _ADDED_RANGES:
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or not lo < value <= hi:
                 raise ValueError(f"EstimatorParams.{name} must be a finite number in ({lo}, {hi}], got {value!r}")
@@ -158,5 +209,6 @@ class EstimatorParams:
 
 
 #: Order of :meth:`EstimatorParams.packed`; the kernels index it through :data:`IDX`.
-PACKED: tuple[str, ...] = tuple(r[0] for r in _RANGES) + ("dt", "phi", "Fz_fl", "Fz_rl")
+PACKED: tuple[str, ...] = (tuple(r[0] for r in _RANGES) + ("dt", "phi", "Fz_fl", "Fz_rl")
+                           + tuple(r[0] for r in _ADDED_RANGES))
 IDX: dict[str, int] = {k: i for i, k in enumerate(PACKED)}

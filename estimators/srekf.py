@@ -6,8 +6,9 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from . import lanes, outputs
+from . import guard, lanes, outputs
 from .jit import NO_REFCOUNT, c_view
+from .guard import copy_raw, decide, gate, predictions_lanes, restore_noise, screen
 from .linalg import carve, chunks_for, step_one, workspace_size
 from .base import INPUT_NAMES, BatchEstimator, shape_error
 from .model import N_MEAS, N_STATE, build_constant_entries, build_step_entries, constrain
@@ -28,16 +29,20 @@ def _finite(a):
 
 
 @njit(cache=True, **NO_REFCOUNT)
-def _check_inputs(Tb, Y, steer, N):
+def _check_inputs(Tb, Y, steer, N, p):
     """0 when the inputs have the shapes of :data:`estimators.base.INPUT_SHAPES` for ``N`` vehicles
-    and are finite; else the input's index in :data:`estimators.base.INPUT_NAMES` plus 1 for a
-    wrong shape (checked first, for all three), plus 4 for a value that is not finite."""
+    and, for the paper variant (``p`` = 7 measurements), are finite; else the input's index in
+    :data:`estimators.base.INPUT_NAMES` plus 1 for a wrong shape (checked first, for all three),
+    plus 4 for a value that is not finite. The observable variant screens non-finite samples
+    per channel instead (:mod:`estimators.guard`)."""
     if Tb.shape[0] != N or Tb.shape[1] != 4:
         return 1
     if Y.shape[0] != N or Y.shape[1] != N_MEAS:
         return 2
     if steer.shape[0] != N:
         return 3
+    if p != N_MEAS:
+        return 0
     if not _finite(Tb):
         return 4
     if not _finite(Y):
@@ -147,10 +152,32 @@ def _model_views(buf, p):
     return A, b, Bw, bw, C, Dv, dv, y
 
 
+@njit(cache=True)
+def _model_of(x, S, g, Tb, y, steer, prm, p, A, b, bw, C, dv, ym, gated):
+    """The step's model of one vehicle from its screened samples: the paper variant takes the raw
+    samples; the observable one screens them and, with ``gated``, gates them (:mod:`estimators.guard`)
+    and drops the unused rows (``dv = inf``; a lane block gates its vehicles together, after the
+    build). ``x``, ``S``: the estimate before the step; ``ym``: the model's y."""
+    if p == N_MEAS:
+        copy_raw(g, Tb, y, steer)
+    else:
+        screen(g, Tb, y, steer, prm)
+    clean = guard.CLEAN
+    build_step_entries(x, g[clean + guard.BRAKE:clean + guard.BRAKE + 4], g[clean:clean + N_MEAS],
+                       g[clean + guard.STEER], prm, p, A, b, C, dv, ym)  # fmt: skip
+    if p == N_MEAS:
+        return
+    if gated:
+        gate(g, x, S, A, b, bw, C, dv, ym, prm)
+    else:
+        restore_noise(dv, prm)
+
+
 @njit(cache=True, **NO_REFCOUNT)
-def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf, rbuf):
+def _run_range(lo, hi, X, S, G, Tb, Y, steer, prm, p, res, buf, rbuf):
     """Step vehicles ``lo:hi`` one at a time; results into ``res`` (:func:`_report`, its scratch
-    and the step's NIS in ``rbuf``).
+    and the step's NIS in ``rbuf``). ``G`` (N, :data:`estimators.guard.WIDTH`): the guard's rows
+    (:func:`_model_of`).
 
     The model matrices live in ``buf`` (:func:`_model_views`; their constant entries and zeros
     as :func:`scratch_arrays` sets them up), and :func:`estimators.model.build_step_entries`
@@ -159,16 +186,17 @@ def _run_range(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf, rbuf):
     ws = carve(buf, N_STATE, p, N_STATE)
     A, b, Bw, bw, C, Dv, dv, y = _model_views(buf, p)
     rbuf1 = c_view(rbuf, 0, (REPORT_ROWS + 1, 1))  # the report's scratch, then the NIS
+    Yc, dc = G[:, guard.CLEAN:guard.CLEAN + N_MEAS], G[:, guard.CLEAN + guard.STEER]
     for v in range(lo, hi):
-        build_step_entries(X[v], Tb[v], Y[v], steer[v], prm, p, A, b, C, dv, y)
+        _model_of(X[v], S[v], G[v], Tb[v], Y[v], steer[v], prm, p, A, b, bw, C, dv, y, True)
         rbuf1[REPORT_ROWS, 0] = step_one(0, N_STATE, X[v], S[v], A, b, Bw, C, Dv, y, X[v], S[v], ws)
         constrain(X[v], p)
         x, Sv, innovation = X[v][:, None], S[v][:, :, None], ws[6][:, None]  # one lane
-        _report(v, 1, x, Sv, Y, steer, prm, innovation, rbuf1[REPORT_ROWS], res, rbuf1)
+        _report(v, 1, x, Sv, Yc, dc, prm, innovation, rbuf1[REPORT_ROWS], res, rbuf1)
 
 
 @njit(cache=True, **NO_REFCOUNT)
-def _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf, ibuf, rbuf):
+def _run_lanes(lo, hi, X, S, G, Tb, Y, steer, prm, p, res, buf, ibuf, rbuf):
     """:func:`_run_range` in blocks of :data:`estimators.lanes.LANES` vehicles (:func:`estimators.lanes.step_block`),
     ``lo`` a multiple of it; the state in lane blocks: vehicle ``v`` is lane ``v % LANES`` of block
     ``v // LANES`` of ``X`` (blocks, 13, LANES) and ``S`` (blocks, 13, 13, LANES)."""
@@ -177,28 +205,40 @@ def _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf, ibuf, rbuf):
     A, b, bw, C, dv, y = mats
     innovation, nis = scratch[3], scratch[5]
     rbuf_l = c_view(rbuf, 0, (REPORT_ROWS, lanes.LANES))
+    o = REPORT_ROWS * lanes.LANES  # then the gate's scratch (estimators.guard.predictions_lanes)
+    pred, std = c_view(rbuf, o, (N_MEAS, lanes.LANES)), c_view(rbuf, o + N_MEAS * lanes.LANES, (N_MEAS, lanes.LANES))
+    o += 2 * N_MEAS * lanes.LANES
+    H, T = c_view(rbuf, o, (N_STATE, lanes.LANES)), c_view(rbuf, o + N_STATE * lanes.LANES, (N_STATE, lanes.LANES))
+    Yc, dc = G[:, guard.CLEAN:guard.CLEAN + N_MEAS], G[:, guard.CLEAN + guard.STEER]
     for v0 in range(lo, hi, lanes.LANES):
         w = min(lanes.LANES, hi - v0)
         x, Sl = X[v0 // lanes.LANES], S[v0 // lanes.LANES]
         for l in range(w):  # the model's constant entries and zeros stay (see _run_range)
             v = v0 + l
-            build_step_entries(x[:, l], Tb[v], Y[v], steer[v], prm, p, A[:, :, l], b[:, l], C[:, :, l], dv[:, l],
-                               y[:, l])  # fmt: skip
+            _model_of(x[:, l], Sl[:, :, l], G[v], Tb[v], Y[v], steer[v], prm, p, A[:, :, l], b[:, l], bw[:, l],
+                      C[:, :, l], dv[:, l], y[:, l], False)  # fmt: skip
+        if p != N_MEAS:  # the gate's predictions, vectorised over the lanes, then each vehicle's verdicts
+            predictions_lanes(w, x, Sl, A, b, bw, C, dv, pred, std, H, T)
+            for l in range(w):
+                g = G[v0 + l]
+                for k in range(N_MEAS):
+                    g[guard.PRED + k] = pred[k, l]
+                decide(g, x[:, l], Sl[:, :, l], std[:, l], C[:, :, l], dv[:, l], y[:, l], prm)
         lanes.step_block(w, (x, Sl) + mats, scratch, ibuf)
         for l in range(w):
             constrain(x[:, l], p)
-        _report(v0, w, x, Sl, Y, steer, prm, innovation, nis, res, rbuf_l)
+        _report(v0, w, x, Sl, Yc, dc, prm, innovation, nis, res, rbuf_l)
 
 
 @njit(cache=True, parallel=True)
-def _run_parallel(N, X, S, Tb, Y, steer, prm, p, res, buf, ibuf, rbuf):
+def _run_parallel(N, X, S, G, Tb, Y, steer, prm, p, res, buf, ibuf, rbuf):
     """:func:`_run_lanes` of ``N`` vehicles over ``buf.shape[0]`` threads' chunks of whole lane blocks."""
     chunks = buf.shape[0]
     blocks = X.shape[0]
     for c in prange(chunks):
         lo = min(N, c * blocks // chunks * lanes.LANES)
         hi = min(N, (c + 1) * blocks // chunks * lanes.LANES)
-        _run_lanes(lo, hi, X, S, Tb, Y, steer, prm, p, res, buf[c], ibuf[c], rbuf[c])
+        _run_lanes(lo, hi, X, S, G, Tb, Y, steer, prm, p, res, buf[c], ibuf[c], rbuf[c])
 
 
 #: Batches of at least this many vehicles are stepped in lane blocks, smaller ones one vehicle at a time.
@@ -233,7 +273,7 @@ def scratch_arrays(N: int, p: int, dtype, prm: np.ndarray) -> tuple:
         chunks = lane_chunks(N)
         arrays = (np.zeros((chunks, lanes.workspace_size(N_STATE, p)), dtype),
                   np.zeros((chunks, 2 * N_STATE), lanes.INDEX_DTYPE),
-                  np.zeros((chunks, REPORT_ROWS * lanes.LANES)))  # fmt: skip
+                  np.zeros((chunks, (REPORT_ROWS + 2 * N_MEAS + 2 * N_STATE) * lanes.LANES)))  # fmt: skip
     _set_up_models(arrays[0], prm, p, N >= LANES_MIN_BATCH)
     return arrays
 
@@ -252,16 +292,16 @@ def _results_fit(scalars, vectors, inn, N):
 
 
 @njit(cache=True, **NO_REFCOUNT)
-def _step_one_by_one(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, rbuf):
+def _step_one_by_one(Tb, Y, steer, scalars, vectors, inn, X, S, G, prm, buf, rbuf):
     """Check the result arrays (:data:`BAD_RESULTS`) and the inputs (:func:`_check_inputs`'s
     code), nothing updated unless both pass (0), then step every vehicle one at a time (batches
     below :data:`LANES_MIN_BATCH`); results into the arrays of :func:`estimators.outputs.empty`,
     ``inn.shape[1]`` being the number of measurements."""
     if not (_results_fit(scalars, vectors, inn, X.shape[0]) and buf.shape[1] == scratch_size(inn.shape[1])):
         return BAD_RESULTS
-    bad = _check_inputs(Tb, Y, steer, X.shape[0])
+    bad = _check_inputs(Tb, Y, steer, X.shape[0], inn.shape[1])
     if bad == 0:
-        _run_range(0, X.shape[0], X, S, Tb, Y, steer, prm, inn.shape[1], (scalars, vectors, inn), buf[0], rbuf[0])
+        _run_range(0, X.shape[0], X, S, G, Tb, Y, steer, prm, inn.shape[1], (scalars, vectors, inn), buf[0], rbuf[0])
     return bad
 
 
@@ -273,25 +313,26 @@ def _lanes_check(Tb, Y, steer, scalars, vectors, inn, X, buf):
     fit = _results_fit(scalars, vectors, inn, N) and X.shape[0] == lanes.block_count(N)
     if not (fit and buf.shape[1] == lanes.workspace_size(N_STATE, p)):
         return BAD_RESULTS
-    return _check_inputs(Tb, Y, steer, N)
+    return _check_inputs(Tb, Y, steer, N, p)
 
 
 @njit(cache=True, **NO_REFCOUNT)
-def _step_in_lanes(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, ibuf, rbuf):
+def _step_in_lanes(Tb, Y, steer, scalars, vectors, inn, X, S, G, prm, buf, ibuf, rbuf):
     """:func:`_step_one_by_one` in lane blocks on this thread (:func:`_lanes_check`, :func:`_run_lanes`)."""
     bad = _lanes_check(Tb, Y, steer, scalars, vectors, inn, X, buf)
     if bad == 0:
-        _run_lanes(0, inn.shape[0], X, S, Tb, Y, steer, prm, inn.shape[1], (scalars, vectors, inn), buf[0], ibuf[0],
-                   rbuf[0])
+        _run_lanes(0, inn.shape[0], X, S, G, Tb, Y, steer, prm, inn.shape[1], (scalars, vectors, inn), buf[0],
+                   ibuf[0], rbuf[0])
     return bad
 
 
 @njit(cache=True, **NO_REFCOUNT)
-def _step_in_lanes_threaded(Tb, Y, steer, scalars, vectors, inn, X, S, prm, buf, ibuf, rbuf):
+def _step_in_lanes_threaded(Tb, Y, steer, scalars, vectors, inn, X, S, G, prm, buf, ibuf, rbuf):
     """:func:`_step_in_lanes` over ``buf.shape[0]`` threads' chunks (:func:`_run_parallel`)."""
     bad = _lanes_check(Tb, Y, steer, scalars, vectors, inn, X, buf)
     if bad == 0:
-        _run_parallel(inn.shape[0], X, S, Tb, Y, steer, prm, inn.shape[1], (scalars, vectors, inn), buf, ibuf, rbuf)
+        _run_parallel(inn.shape[0], X, S, G, Tb, Y, steer, prm, inn.shape[1], (scalars, vectors, inn), buf, ibuf,
+                      rbuf)
     return bad
 
 
@@ -374,7 +415,7 @@ class SquareRootEKF(BatchEstimator):
         self.reset()
         # the kernel's trailing arguments: state, factor, parameters, scratch (the arrays are updated in place)
         scratch = scratch_arrays(self.num_vehicles, self.n_meas, self.dtype, self._prm)
-        self._state = (self._X, self._S, self._prm) + scratch
+        self._state = (self._X, self._S, self._G, self._prm) + scratch
         inputs = tuple(np.zeros(shape) for shape in self._input_shapes)  # the form the kernel takes
         compile_closed(self._step, inputs + outputs.empty(self.num_vehicles, self.n_meas) + self._state)
 
@@ -384,6 +425,8 @@ class SquareRootEKF(BatchEstimator):
             vehicles, lane_axis = ((N,), ()) if N < LANES_MIN_BATCH else ((lanes.block_count(N),), (L,))
             self._X = np.zeros(vehicles + (N_STATE,) + lane_axis, dtype=self.dtype)
             self._S = np.zeros(vehicles + (N_STATE, N_STATE) + lane_axis, dtype=self.dtype)
+            self._G = np.zeros((N, guard.WIDTH))  # the guard's rows, vehicle order (estimators.guard)
+        guard.reset_rows(self._G, idx)
         diag = np.arange(N_STATE)
         if self._X.ndim == 2:
             self._X[idx] = X
@@ -408,6 +451,25 @@ class SquareRootEKF(BatchEstimator):
         if self._S.ndim == 3:
             return self._S.copy()
         return np.moveaxis(self._S, 3, 1).reshape(-1, N_STATE, N_STATE)[: self.num_vehicles]
+
+    @property
+    def sensor_ok(self) -> np.ndarray:
+        """(N, 12) bool (copy): channels not declared faulty, in the order of
+        :data:`estimators.guard.CHANNELS` (ax, ay, r, ω fl..rr, δ, Tb fl..rr); all True for the paper variant."""
+        return self._G[:, guard.FAULT:guard.FAULT + guard.N_CHANNELS] == 0.0
+
+    @property
+    def rejected(self) -> np.ndarray:
+        """(N,) int64 (copy): samples rejected since the vehicle's reset (:mod:`estimators.guard`)."""
+        return self._G[:, guard.REJECTED].astype(np.int64)
+
+    @property
+    def channels_used(self) -> np.ndarray:
+        """(N,) int64 (copy): measurement rows of the last update (the NIS's expectation); ``n_meas``
+        for the paper variant, fewer where the observable one left samples out."""
+        if self.n_meas == N_MEAS:
+            return np.full(self.num_vehicles, N_MEAS, dtype=np.int64)
+        return self._G[:, guard.USED].astype(np.int64)
 
     @property
     def P(self) -> np.ndarray:
@@ -441,9 +503,15 @@ class SquareRootEKF(BatchEstimator):
             ``out``, the values are C-contiguous views of this step's own result arrays: later
             steps do not overwrite them.
 
+        Non-finite and implausible samples: the paper variant rejects the step (``ValueError``);
+        the observable variant screens every channel (:mod:`estimators.guard`): a non-finite,
+        out-of-range, stale or gated sample is left out of the update (an input is held at its last
+        accepted value) and counted (:attr:`rejected`), and the faulty channels are in
+        :attr:`sensor_ok`. The state and factor stay finite for any input.
+
         Raises:
-            ValueError: an input of wrong shape or not finite, or an ``out`` whose arrays are
-                not writeable result arrays of this estimator's shapes
+            ValueError: an input of wrong shape, or not finite for the paper variant, or an
+                ``out`` whose arrays are not writeable result arrays of this estimator's shapes
                 (:func:`estimators.outputs.arrays_of`); nothing is updated then.
         """
         if out is None:  # the results, fresh every step (BatchEstimator._results, unrolled)

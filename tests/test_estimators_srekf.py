@@ -117,13 +117,16 @@ def test_trajectory_observability_rejects_too_few_steps():
 
 
 def test_velocity_link_bounds_the_speed_error_when_rolling():
-    """Free rolling at 20 m/s from a 2 m/s wrong start: observable converges, paper's std keeps growing."""
+    """Free rolling at 20 m/s from a 2 m/s wrong start: observable converges, paper's std keeps growing.
+    The samples alternate by one quantum (0.01 rad/s, SPEC §4): the observable variant leaves a
+    sample out that repeats the previous two exactly (a frozen sensor, estimators.guard)."""
     y = np.array([[0.0, 0.0, 0.0] + [20.0 / 0.33] * 4])
+    dither = np.array([[0.0] * 3 + [0.01] * 4])
     stds = {}
     for variant in ("paper", "observable"):
         est = E.SquareRootEKF(variant=variant)
         est.reset(vx0=22.0, omega0=20.0 / 0.33, Fx0=0.0)
-        hist = [est.step(np.zeros((1, 4)), y, 0.0) for _ in range(1000)]
+        hist = [est.step(np.zeros((1, 4)), y + dither * (k % 2), 0.0) for k in range(1000)]
         stds[variant] = [h["std"]["vx"][0] for h in hist]
         if variant == "observable":
             assert abs(hist[-1]["vx"][0] - 20.0) < 3 * stds[variant][-1] + 0.05
@@ -244,13 +247,15 @@ def test_bad_inputs_raise_value_error():
         args[i] = bad
         with pytest.raises(ValueError, match=name):
             est.step(*args)
-    x_before = est.x
+    paper = E.SquareRootEKF(num_vehicles=2, variant="paper")  # the observable variant screens them instead
+    paper.reset(vx0=20.0)
+    x_before = paper.x
     for i, name in enumerate(("brake_torque", "y", "steer")):
         args = [a.copy() for a in good]
         args[i].flat[0] = np.nan
         with pytest.raises(ValueError, match=f"{name} contains NaN"):
-            est.step(*args)
-    np.testing.assert_array_equal(est.x, x_before)  # nothing updated on a rejected step
+            paper.step(*args)
+    np.testing.assert_array_equal(paper.x, x_before)  # nothing updated on a rejected step
     with pytest.raises(ValueError, match="vx0"):
         est.reset(vx0=[1.0, 2.0, 3.0])
     with pytest.raises(ValueError, match="std0"):
