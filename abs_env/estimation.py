@@ -11,6 +11,11 @@ import numpy as np
 
 import estimators
 from estimators import slip
+from estimators.peak_friction import PeakFriction
+
+#: Keys of the peak-friction and mass estimate (``estimators.peak_friction``): (N, 4) and (N,) arrays.
+PEAK_KEYS = ("mu_peak", "mu_peak_std", "slip_peak")
+MASS_KEYS = ("mass", "mass_std")
 
 ESTIMATORS = {
     "srekf": (estimators.SquareRootEKF, "observable"),
@@ -42,6 +47,15 @@ class EstimatorStage:
         self.current["std"].update(omega=np.ones((num_envs, 4)), Fx=np.ones((num_envs, 4)), slip=np.ones((num_envs, 4)))
         #: Measurement rows used by the updates since each environment's reset (the NIS's expectation, summed).
         self.channels_used = np.zeros(num_envs)
+        #: Peak friction and mass from the screened samples: the default ``srekf`` only (the others report NaN).
+        self.peak = PeakFriction(num_envs, dt, self.estimator.params) if name == "srekf" else None
+        self._used = np.ones((num_envs, 7), dtype=bool)
+        for key in PEAK_KEYS:
+            self.current[key] = np.full((num_envs, 4), np.nan)
+        for key in MASS_KEYS:
+            self.current[key] = np.full(num_envs, np.nan)
+        if self.peak is not None:
+            self.peak.prior(np.arange(num_envs), self.current)
 
     def reset(self, indices: np.ndarray, vx0: np.ndarray, omega0: np.ndarray) -> None:
         """Restart the estimates of `indices` from free rolling at vx0 (m/s) with wheel speeds omega0 (rad/s).
@@ -57,6 +71,9 @@ class EstimatorStage:
         c["Fx"][indices], c["Fyf"][indices], c["Fyr"][indices], c["nis"][indices] = 0.0, 0.0, 0.0, 0.0
         c["sensor_ok"][indices], c["rejected"][indices] = True, 0
         self.channels_used[indices] = 0.0
+        if self.peak is not None:
+            self.peak.reset(indices)
+            self.peak.prior(indices, c)
         p = self.estimator.params
         c["slip"][indices] = slip(vx0, 0.0, 0.0, omega0, np.zeros(len(indices)), p)
         std = self.estimator.default_std0
@@ -72,10 +89,17 @@ class EstimatorStage:
         covariance keep their last reported std (the prior) and NIS 0. ``sensor_ok`` (N, 12) bool:
         the sensor channels (``abs_env.sensors.CHANNELS``) the estimator has not declared faulty;
         ``rejected`` (N,) int: the samples it has left out since the reset (``estimators.guard``).
+        ``mu_peak``, ``mu_peak_std``, ``slip_peak`` (N, 4) and ``mass``, ``mass_std`` (N,) [kg]: the
+        peak-friction and mass estimate (``estimators.peak_friction``; NaN but for ``srekf``).
         """
         est = self.estimator
         out = est.step(brake_torque, y, steer)
         out["sensor_ok"], out["rejected"] = est.sensor_ok, est.rejected
+        if self.peak is not None:
+            tb, ys, used = est.screened(self._used)
+            out.update(self.peak.step(tb, ys, used, out["slip"], out["std"]["slip"], out["vx"]))
+        else:
+            out.update({k: self.current[k].copy() for k in PEAK_KEYS + MASS_KEYS})
         self.channels_used += est.channels_used
         if not self.has_covariance:  # copies: the infos of consecutive steps share no array
             out["std"] = {k: v.copy() for k, v in self.current["std"].items()}

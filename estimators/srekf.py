@@ -463,6 +463,24 @@ class SquareRootEKF(BatchEstimator):
         """(N,) int64 (copy): samples rejected since the vehicle's reset (:mod:`estimators.guard`)."""
         return self._G[:, guard.REJECTED].astype(np.int64)
 
+    def screened(self, used: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The last step's screened samples (:mod:`estimators.guard`): brake torques (N, 4) [N m] and
+        ``y`` (N, 7) as views of the guard's rows (valid until the next step; a rejected wheel speed
+        replaced by its stand-in), and (N, 7) bool: the sample entered the update and its channel is
+        not faulty, written into ``used`` when given (no new array).
+
+        Raises:
+            ValueError: the paper variant (it screens nothing).
+        """
+        if self.n_meas == N_MEAS:
+            raise ValueError("screened: the paper variant does not screen its samples (variant='observable' does)")
+        G = self._G
+        if used is None:
+            used = np.empty((self.num_vehicles, guard.N_Y), dtype=bool)
+        np.equal(G[:, guard.VERDICT:guard.VERDICT + guard.N_Y], guard.USE, out=used)
+        used &= G[:, guard.FAULT:guard.FAULT + guard.N_Y] == 0.0
+        return G[:, guard.CLEAN + guard.BRAKE:guard.CLEAN + guard.BRAKE + 4], G[:, guard.CLEAN:guard.CLEAN + guard.N_Y], used
+
     @property
     def channels_used(self) -> np.ndarray:
         """(N,) int64 (copy): measurement rows of the last update (the NIS's expectation); ``n_meas``
