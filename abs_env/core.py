@@ -191,6 +191,7 @@ class ABSCore:
             self._neutral = I.NEUTRAL_ACTION if action_mode == "fraction" else 0.0
             self._rule_peak_mu = np.zeros((n, 1))  # (N, rules): peak friction of each rule's surface
             self._heading_err = np.zeros(n)  # rad: integral of r - r_intended
+            self.wheel_charge = np.zeros((n, 4))  # each wheel's own share of the last reward (abs_env.wheels)
             self._bookkeeping_reward = np.zeros(n)  # the v0 reward the shared kernel computes, unused
             self._transfer_per_ax = p.mass * p.cg_height / (2.0 * p.wheelbase)  # N per m/s² per wheel
             self._fz_static = np.ascontiguousarray(p.static_wheel_loads, dtype=np.float64)
@@ -377,10 +378,10 @@ class ABSCore:
         e, std, w, p = self.est, self.est["std"], self.weights, self.base_params
         if self.v1:
             K.reward_v1(
-                self._reward, self._acc, self._prev_dist, self._normalised, self._action, self._heading_err,
-                self._demand, self._steer, self._steps, self._max_steps, w.distance, w.utilisation, w.lock, w.yaw,
-                w.heading, w.jerk, self.control_dt, p.wheelbase, self._understeer, GRAVITY, p.wheel_radius, LOCK_SLIP,
-                LOCK_SPEED, M.STOP_SPEED, self._rule_peak_mu, truth["rule"], truth["vx"], truth["vy"], truth["r"],
+                self._reward, self.wheel_charge, self._acc, self._prev_dist, self._normalised, self._action, self._heading_err,
+                self._demand, self._steer, self._steps, self._max_steps, w.distance, w.utilisation, w.lock, w.slip,
+                w.yaw, w.heading, w.jerk, self.control_dt, p.wheelbase, self._understeer, GRAVITY, p.wheel_radius,
+                LOCK_SLIP, LOCK_SPEED, M.STOP_SPEED, self._rule_peak_mu, self._rule_peak_slip, truth["rule"], truth["vx"], truth["vy"], truth["r"],
                 truth["slip"], truth["Fx"], truth["Fz"], truth["distance"],
             )
             w = RewardWeights()  # the shared kernel's own (v0) reward goes to a scratch array

@@ -236,13 +236,15 @@ def observe_v1(mode, rows, obs, action, t_fx, t_fz, meas, fz_static, transfer_pe
 
 
 @njit(cache=True)
-def reward_v1(reward, acc, prev_dist, action, prev_action, heading_err, demand, steer, steps, max_steps,
-              w_dist, w_util, w_lock, w_yaw, w_heading, w_jerk, dt, wheelbase, understeer, g, rw,
-              lock_slip, lock_speed, stop_speed, peak_mu, rule, t_vx, t_vy, t_r, t_slip, t_fx, t_fz, t_dist):
+def reward_v1(reward, wheel_charge, acc, prev_dist, action, prev_action, heading_err, demand, steer, steps, max_steps,
+              w_dist, w_util, w_lock, w_slip, w_yaw, w_heading, w_jerk, dt, wheelbase, understeer, g, rw,
+              lock_slip, lock_speed, stop_speed, peak_mu, peak_slip, rule, t_vx, t_vy, t_r, t_slip, t_fx, t_fz, t_dist):
     """ABS-v1 reward from truth (see ``abs_env.interface.RewardWeightsV1``); runs before
     :func:`reward_and_bookkeeping`, which then updates prev_dist, prev_action, steps and the
     accumulators (the truncation test here is the one it makes). heading_err (N,) integrates
-    r - r_intended."""
+    r - r_intended. wheel_charge (N, 4) receives each wheel's own charge, τ (utilisation *
+    shortfall_i + lock * locked_i + slip * slip_error_i), of which the reward holds the mean over
+    the wheels."""
     for n in range(t_vx.shape[0]):
         a = acc[n]
         braking = not math.isnan(a[A_ONSET])
@@ -251,26 +253,31 @@ def reward_v1(reward, acc, prev_dist, action, prev_action, heading_err, demand, 
         moved = t_dist[n] - prev_dist[n] if braking else 0.0
         vx = t_vx[n]
         fast = vx > lock_speed
-        locked = 0
-        shortfall = 0.0
+        moving = vx > stop_speed
+        ideal = max(a[A_IDEAL], MIN_IDEAL)
+        tau = dt * max(a[A_SPEED0], 0.1) / (2.0 * ideal)  # this step's share of the ideal stop's duration
+        charges = 0.0
         for i in range(4):
-            if fast and t_slip[n, i] > lock_slip:
-                locked += 1
-            if fast and braking:
+            locked = 1.0 if fast and t_slip[n, i] > lock_slip else 0.0
+            shortfall = 0.0
+            slip_error = 0.0
+            if moving and braking:
                 target = min(peak_mu[n, rule[n, i]] * t_fz[n, i], demand[n, i] / rw)
                 if target > 1.0:  # N: below this the wheel is asked for no force
-                    shortfall += min(max(1.0 - t_fx[n, i] / target, 0.0), 1.0)
+                    shortfall = min(max(1.0 - t_fx[n, i] / target, 0.0), 1.0)
+                if demand[n, i] > 0.0:
+                    best = max(peak_slip[n, rule[n, i]], 1e-3)
+                    slip_error = min(abs(t_slip[n, i] - best) / best, 1.0)
+            wheel_charge[n, i] = tau * (w_util * shortfall + w_lock * locked + w_slip * slip_error)
+            charges += wheel_charge[n, i]
         intended = vx * steer[n] / (wheelbase + understeer * vx * vx / g)
         yaw_err = t_r[n] - intended
         heading_err[n] += yaw_err * dt
         jerk = 0.0
         for i in range(4):
             jerk += (action[n, i] - prev_action[n, i]) ** 2
-        ideal = max(a[A_IDEAL], MIN_IDEAL)
-        tau = dt * max(a[A_SPEED0], 0.1) / (2.0 * ideal)  # this step's share of the ideal stop's duration
-        reward[n] = -(w_dist * moved / ideal + tau * (0.25 * (w_util * shortfall + w_lock * locked)
-                                                      + w_yaw * abs(yaw_err) + w_heading * abs(heading_err[n]))
-                      + w_jerk * jerk)
+        reward[n] = -(w_dist * moved / ideal + 0.25 * charges
+                      + tau * (w_yaw * abs(yaw_err) + w_heading * abs(heading_err[n])) + w_jerk * jerk)
         speed = math.hypot(vx, t_vy[n])
         if speed >= stop_speed and steps[n] + 1 >= max_steps[n]:  # truncated before the stop: the rest of it,
             mu = 0.0  # at the best the surfaces under the wheels allow, is charged now

@@ -187,7 +187,8 @@ class ABSEnv(gym.Env):
       `stopping_distance`, `ideal_distance`, `efficiency` (d_ideal / stopping distance, 0 if not
       stopped), `slip_rmse`, `lock_time`, `max_yaw_rate_error`, `lateral_deviation`,
       `heading_change`, `max_sideslip`, `unstable`, the estimator RMSEs, `duration`,
-      `initial_speed`, and `nis_mean`, `nees_mean` for covariance estimators (docs/metrics.md).
+      `initial_speed`, and `nis_mean`, `nis_ratio` (NIS over its expectation), `nees_mean` for
+      covariance estimators (docs/metrics.md).
     - A `step` after the episode ended raises `RuntimeError` until `reset()`. A refused step or
       reset (bad action, bad option) changes nothing; an error raised midway through a step (the
       estimator, a custom scenario's function) leaves the env needing `reset()`: further steps
@@ -363,16 +364,20 @@ class ABSEnvV1(ABSEnv):
         r = - distance    · Δs / d_ideal
             - τ · ( utilisation · ¼ Σ_i shortfall_i
                   + lock        · ¼ (wheels with slip > 0.9 above 3 m/s)
+                  + slip        · ¼ Σ_i slip_error_i
                   + yaw         · |r - r_intended|
                   + heading     · |ψ_err| )
             - jerk        · Σ_i (a_i - a_i,prev)²
             - distance    · v² / (2 μ̄_peak g) / d_ideal   (once, on the last step of an episode truncated before the stop)
 
         τ = dt / t_ideal,   t_ideal = 2 d_ideal / v0   (the step's share of the ideal stop's duration)
-        shortfall_i = clip(1 - Fx_i / min(μ_peak,i Fz_i, T_demand,i / R_w), 0, 1)   while braking above 3 m/s
+        shortfall_i = clip(1 - Fx_i / min(μ_peak,i Fz_i, T_demand,i / R_w), 0, 1)   while braking, to the stop
+        slip_error_i = min(|s_i - s*_i| / s*_i, 1)   while wheel i is braked, to the stop
         ψ_err = ∫ (r - r_intended) dt
 
-    μ_peak,i is the tyre's peak friction on the surface under wheel i, and μ̄_peak their mean. The
+    μ_peak,i and s*_i are the peak friction and peak slip of the tyre on the surface under wheel i,
+    and μ̄_peak the mean peak friction. The slip term is shaping, 0 by default (the wheel-shared
+    training of docs/rl.md sets it to 5 and lock to 5). The
     τ-weighted terms are fractions of the stop, so that a stop's return has one scale on every
     surface. With the defaults the return of a good stop is about -1 / efficiency; a stop without
     ABS costs -40 (dry) to -51 (snow), almost all of it lock.
@@ -402,7 +407,7 @@ class ABSEnvV1(ABSEnv):
     |---|---|---|
     | action_mode | `fraction`, `valve` | Action Space (v0's `torque` is a `ValueError`) |
     | action_scale | `log`, `linear` | the map from action to fraction of demand (Action Space) |
-    | reward_weights | None or a dict with keys `distance`, `utilisation`, `lock`, `yaw`, `heading`, `jerk`, each a finite number >= 0 | reward weights (Rewards, with the defaults) |
+    | reward_weights | None or a dict with keys `distance`, `utilisation`, `lock`, `slip`, `yaw`, `heading`, `jerk`, each a finite number >= 0 | reward weights (Rewards, with the defaults) |
 
     ## Vector Environment
 

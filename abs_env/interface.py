@@ -107,16 +107,19 @@ class RewardWeightsV1(Weights):
     """Reward of ABS-v1 per control step, from truth (docs/env_card.md):
 
     - distance * Δs / d_ideal
-    - τ * (utilisation * Σ_i shortfall_i / 4 + lock * locked_wheels / 4 + yaw * |r - r_intended| + heading * |ψ_err|)
+    - τ * (utilisation * Σ_i shortfall_i / 4 + lock * locked_wheels / 4 + slip * Σ_i slip_error_i / 4
+           + yaw * |r - r_intended| + heading * |ψ_err|)
     - jerk * |Δa|²
     - distance * v² / (2 μ̄_peak g) / d_ideal   once, on the last step of an episode truncated before the stop
 
     τ = dt / t_ideal is the step's share of the ideal stop's duration, t_ideal = 2 d_ideal / v0: each
     term is a fraction of the stop, so that a stop's return has the same scale on dry asphalt (about
     3 s) as on ice (30 s and more), and a long low-friction stop does not drown a short one.
-    shortfall_i = clip(1 - Fx_i / min(μ_peak,i Fz_i, T_demand,i / R_w), 0, 1) while braking above
-    3 m/s (the force a perfect ABS under the same driver would use, SPEC §8, that the wheel does
-    not); locked: slip > 0.9 above 3 m/s; ψ_err = ∫ (r - r_intended) dt. The last term charges an
+    shortfall_i = clip(1 - Fx_i / min(μ_peak,i Fz_i, T_demand,i / R_w), 0, 1) while braking, down
+    to the stop (0.1 m/s; the force a perfect ABS under the same driver would use, SPEC §8, that the
+    wheel does not: a brake released at walking pace is charged as on the open road); locked:
+    slip > 0.9 above 3 m/s; slip_error_i = min(|s_i - s*_i| / s*_i, 1) while the wheel is braked,
+    down to the stop, s*_i the peak slip of the tyre curve under it (a shaping term, 0 by default); ψ_err = ∫ (r - r_intended) dt. The last term charges an
     unfinished stop the rest of it at the mean peak friction under the wheels, so that the return
     ranks a stop that runs out of time below one that ends.
     """
@@ -124,6 +127,7 @@ class RewardWeightsV1(Weights):
     distance: float = 1.0
     utilisation: float = 1.0
     lock: float = 50.0  # all four wheels locked for the whole stop; one wheel for 0.1 s of a 3 s stop: 0.42
+    slip: float = 0.0  # all four wheels at no slip (or twice the peak slip and more) for the whole stop
     yaw: float = 0.5  # per rad/s of yaw-rate error held for the whole stop
     heading: float = 3.0  # per rad of heading error (against the driver's intent) held for the whole stop
     jerk: float = 0.0  # per squared change of the action

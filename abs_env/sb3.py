@@ -110,11 +110,8 @@ class ABSVecEnv(VecEnv):
         return [False for _ in self._get_indices(indices)]
 
 
-def make_vec_env(num_envs: int = 8, seed: int | None = None, monitor: bool = True,
-                 info_keywords: Sequence[str] = DEFAULT_INFO_KEYWORDS, **env_kwargs: Any) -> VecEnv:
-    """The SB3 vector env (wrapped in ``VecMonitor`` for episode statistics unless monitor=False).
-
-    info_keywords: episode metrics (``abs_env.core.METRIC_KEYS``) that ``VecMonitor`` records; others are a
+def check_info_keywords(info_keywords: Sequence[str]) -> tuple[str, ...]:
+    """The episode metrics (``abs_env.core.METRIC_KEYS``) for ``VecMonitor`` as a tuple; others are a
     ValueError here, not at the first episode end."""
     if isinstance(info_keywords, str):
         raise ValueError(f"info_keywords must be a sequence of metric names, not the string {info_keywords!r}")
@@ -122,6 +119,15 @@ def make_vec_env(num_envs: int = 8, seed: int | None = None, monitor: bool = Tru
     bad = [k for k in info_keywords if k not in METRIC_KEYS]
     if bad:
         raise ValueError(f"info_keywords: unknown {bad}; valid: {', '.join(METRIC_KEYS)}")
+    return info_keywords
+
+
+def make_vec_env(num_envs: int = 8, seed: int | None = None, monitor: bool = True,
+                 info_keywords: Sequence[str] = DEFAULT_INFO_KEYWORDS, **env_kwargs: Any) -> VecEnv:
+    """The SB3 vector env (wrapped in ``VecMonitor`` for episode statistics unless monitor=False).
+
+    info_keywords: episode metrics (``abs_env.core.METRIC_KEYS``) that ``VecMonitor`` records."""
+    info_keywords = check_info_keywords(info_keywords)
     venv: VecEnv = ABSVecEnv(num_envs, **env_kwargs)
     if seed is not None:
         venv.seed(seed)

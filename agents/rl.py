@@ -21,6 +21,7 @@ import numpy as np
 import abs_env
 from abs_env import interface as I
 from abs_env import observation as O
+from abs_env import wheels as W
 from abs_env.vehicle import VehicleParams
 
 BRAKE_MAX = VehicleParams.paper_sedan().brake_max  # N m per wheel: the torque action's full scale
@@ -154,9 +155,15 @@ class RLAgent:
         return cls(model, vn.obs_rms if vn.norm_obs else None, vn.clip_obs, vn.epsilon)
 
     @property
+    def wheel_shared(self) -> bool:
+        """Whether the policy is one wheel's law (``abs_env.wheels``: a wheel view in, that wheel's action
+        out), applied to each of the four wheels."""
+        return self.model.observation_space.shape[-1] == W.WHEEL_OBS_SIZE
+
+    @property
     def interface(self) -> str:
-        """"v1" for a policy trained on ``abs_env/ABS-v1`` (38 observations), else "v0"."""
-        return "v1" if self.model.observation_space.shape[-1] == O.OBS_SIZE_V1 else "v0"
+        """"v1" for a policy trained on ``abs_env/ABS-v1`` (38 observations, or wheel-shared), else "v0"."""
+        return "v1" if self.wheel_shared or self.model.observation_space.shape[-1] == O.OBS_SIZE_V1 else "v0"
 
     @property
     def env_id(self) -> str:
@@ -175,9 +182,15 @@ class RLAgent:
         return np.clip(z, -self.clip_obs, self.clip_obs).astype(np.float32)
 
     def predict(self, observation: np.ndarray, state=None, episode_start=None, deterministic: bool = True):
-        """SB3 policy interface: torque actions (4,) or (N, 4) in [-1, 1] and the (unused) state."""
-        action, _ = self.model.predict(self.normalise(observation), deterministic=deterministic)
-        return np.clip(action, -1.0, 1.0).astype(np.float32), state
+        """SB3 policy interface on the environment's observation (one or a batch): actions (4,) or (N, 4) in
+        [-1, 1] and the (unused) state. A wheel-shared policy acts on each wheel's view of it, and its rates
+        become ABS-v1 actions (``abs_env.wheels.rate_to_action``)."""
+        if not self.wheel_shared:
+            action, _ = self.model.predict(self.normalise(observation), deterministic=deterministic)
+            return np.clip(action, -1.0, 1.0).astype(np.float32), state
+        views = W.wheel_observations(observation)
+        rate, _ = self.model.predict(self.normalise(views.reshape(-1, W.WHEEL_OBS_SIZE)), deterministic=deterministic)
+        return W.rate_to_action(observation, np.asarray(rate).reshape(views.shape[:-1])), state
 
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         """Brake torque command (4,) in N m from the decoded observation (``abs_env.decode_obs`` of the

@@ -39,7 +39,7 @@ from agents.rl import ALGOS, RLAgent, _algo_class, vecnormalize_beside
 from agents.rollout import evaluate, score, stable_efficiency, threads_limited
 
 HYPERPARAMS_DIR = Path(__file__).with_name("hyperparams")
-ZOO_KEYS = ("n_envs", "n_timesteps", "normalize", "env_kwargs")  # handled here, not passed to the algorithm
+ZOO_KEYS = ("n_envs", "n_timesteps", "normalize", "env_kwargs", "wheel_shared")  # handled here, not passed on
 SCHEDULED = ("learning_rate", "clip_range")
 ENV_IDS = (abs_env.ENV_ID_V1, abs_env.ENV_ID)
 INTERFACE_OF = {abs_env.ENV_ID: "v0", abs_env.ENV_ID_V1: "v1"}
@@ -276,10 +276,11 @@ class BrakingEval(BaseCallback):
     and ``evaluations.csv``) and keeps the best model by ``rollout.score``."""
 
     def __init__(self, out: Path, freq: int, scenarios: Sequence[str], seeds: Sequence[int], env_kwargs: dict,
-                 at_start: bool = False) -> None:
+                 at_start: bool = False, samples_per_step: int = 1) -> None:
         super().__init__()
         self.at_start = at_start
-        self.out, self.freq, self.scenarios, self.seeds = out, int(freq), tuple(scenarios), tuple(seeds)
+        self.samples = int(samples_per_step)  # SB3 samples per environment step: 4 for a wheel-shared policy
+        self.out, self.freq, self.scenarios, self.seeds = out, int(freq) * self.samples, tuple(scenarios), tuple(seeds)
         self.env_kwargs = {k: v for k, v in env_kwargs.items() if k in ("tire", "estimator", "obs_mode", "action_scale")}
         self.best = -np.inf
         self.next_at = 0
@@ -316,9 +317,10 @@ class BrakingEval(BaseCallback):
                          "stable_efficiency": float(np.mean([stable_efficiency(r) for r in g]))}
                 for key, v in stats.items():
                     self.logger.record(f"eval/{sc}/{key}", v)
-                writer.writerow([self.num_timesteps, sc, *(f"{v:.4f}" for v in stats.values()), f"{value:.4f}"])
+                writer.writerow([self.num_timesteps // self.samples, sc, *(f"{v:.4f}" for v in stats.values()),
+                                 f"{value:.4f}"])
         self.logger.record("eval/score", value)
-        print(f"[eval] {self.num_timesteps} steps: score {value:.4f}", flush=True)
+        print(f"[eval] {self.num_timesteps // self.samples} steps: score {value:.4f}", flush=True)
         if value > self.best:
             self.best = value
             self.model.save(self.out / "best_model.zip")
@@ -382,7 +384,9 @@ def train(algo: str = "ppo", scenario: str | None = None, timesteps: int | None 
     scenario (or mix) of the imitation data (default: the training scenario); retain_steps (with
     init and imitate): steps of the initial policy's own actions on the training scenario added
     to the imitation data, so that the fit keeps its behaviour outside the teacher's data.
-    env_id: the environment trained on (``ENV_IDS``; its section of the YAML).
+    env_id: the environment trained on (``ENV_IDS``; its section of the YAML). A section with
+    ``wheel_shared: true`` (ABS-v1 only) trains one law for the four wheels on ``abs_env.wheels``
+    (``n_envs`` vehicles, four samples per step); timesteps and frequencies still count vehicle steps.
     """
     cls = _algo_class(algo)
     hp = load_hyperparams(algo, hyperparams, env_id)
@@ -395,6 +399,11 @@ def train(algo: str = "ppo", scenario: str | None = None, timesteps: int | None 
     eval_freq, checkpoint_freq = _count("eval_freq", eval_freq, 0), _count("checkpoint_freq", checkpoint_freq, 0)
     eval_seeds, eval_scenarios = check_evaluation(eval_seeds, eval_scenarios) if eval_freq else (range(0), ())
     _env_kwargs(env_kwargs)  # a bad scenario mix fails here, before anything is built
+    wheel = hp.get("wheel_shared", False)
+    if not isinstance(wheel, bool) or (wheel and env_id != abs_env.ENV_ID_V1):
+        raise ValueError(f"wheel_shared: true (only for {abs_env.ENV_ID_V1}) or false, got {wheel!r} for {env_id}")
+    if wheel and imitate:
+        raise ValueError("imitate: a wheel-shared policy learns from scratch (the imitation data are whole vehicles')")
     if init is not None:
         init = Path(init)
         if not init.is_file():
@@ -438,6 +447,7 @@ def _run(cls, hp, algo, env_kwargs, total, n_envs, seed, out, resume, eval_freq,
     from stable_baselines3.common.vec_env import VecNormalize
 
     from abs_env.sb3 import make_vec_env
+    from abs_env.wheels import make_wheel_vec_env
 
     built = _env_kwargs(env_kwargs)  # a scenario mix as a ScenarioMix
     label = built.get("scenario", "straight_dry")
@@ -446,8 +456,13 @@ def _run(cls, hp, algo, env_kwargs, total, n_envs, seed, out, resume, eval_freq,
 
     check_writable(out)
     interface = INTERFACE_OF[env_id]
+    wheel = hp.get("wheel_shared", False)
+    samples = 4 if wheel else 1  # SB3 samples per environment step
     try:  # the environment's keyword arguments are checked by the core: a bad one is a ValueError here
-        venv = make_vec_env(num_envs=n_envs, seed=seed, interface=interface, **built)
+        if wheel:
+            venv = make_wheel_vec_env(num_vehicles=n_envs, seed=seed, **built)
+        else:
+            venv = make_vec_env(num_envs=n_envs, seed=seed, interface=interface, **built)
     except TypeError as err:
         raise ValueError(f"env_kwargs: {err}") from None
     norm = _normalize_kwargs(hp)
@@ -506,8 +521,9 @@ def _run(cls, hp, algo, env_kwargs, total, n_envs, seed, out, resume, eval_freq,
         callbacks.append(CheckpointCallback(max(1, checkpoint_freq // n_envs), str(out / "checkpoints"),
                                             save_vecnormalize=norm is not None))
     if eval_freq:
-        callbacks.append(BrakingEval(out, eval_freq, eval_scenarios, eval_seeds, env_kwargs, at_start=bool(imitate or init)))
-    model.learn(max(0, total - done), callback=CallbackList(callbacks), progress_bar=progress,
+        callbacks.append(BrakingEval(out, eval_freq, eval_scenarios, eval_seeds, env_kwargs,
+                                     at_start=bool(imitate or init), samples_per_step=samples))
+    model.learn(max(0, samples * total - done), callback=CallbackList(callbacks), progress_bar=progress,
                 reset_num_timesteps=last is None, tb_log_name=algo)
     model.save(out / "model.zip")
     if norm is not None:

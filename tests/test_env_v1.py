@@ -228,7 +228,7 @@ def test_observation_features_and_no_truth_leak():
 
 def test_bad_input_raises_clear_errors():
     for kwargs, match in (({"reward_weights": {"utilisation": -1}}, "utilisation"),
-                          ({"reward_weights": {"speed": 1}}, "valid: distance, utilisation, lock, yaw, heading, jerk"),
+                          ({"reward_weights": {"speed": 1}}, "valid: distance, utilisation, lock, slip, yaw, heading, jerk"),
                           ({"action_mode": "torque"}, "valid: fraction, valve"), ({"action_scale": "x"}, "log, linear"),
                           ({"interface": "v0"}, "environment id")):
         with pytest.raises(ValueError, match=match):

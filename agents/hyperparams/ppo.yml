@@ -1,15 +1,17 @@
 # PPO, RL Zoo format (python -m rl_zoo3.train --algo ppo --env ENV_ID --conf-file this file); one
-# section per environment id. abs_env/ABS-v1: training from scratch (docs/rl.md). abs_env/ABS-v0:
+# section per environment id. abs_env/ABS-v1: training from scratch, wheel-shared (docs/rl.md). abs_env/ABS-v0:
 # the fine-tune of the shipped behaviour-cloned policy (abs-env train --env abs_env/ABS-v0 --imitate ...).
 abs_env/ABS-v1:
+  wheel_shared: true  # abs-env train only: one law for the four wheels (abs_env.wheels); RL Zoo lacks it
   n_envs: 16
-  n_timesteps: !!float 5e6
+  n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
   normalize: true
   env_kwargs:
     scenario: random
+    reward_weights: {lock: 5.0, slip: 5.0}
   n_steps: 256
-  batch_size: 512
+  batch_size: 2048
   gamma: 0.99
   gae_lambda: 0.95
   n_epochs: 10
