@@ -12,6 +12,9 @@ from .simulate import simulate_model
 from .observability import trajectory_observability
 from .kinematics import slip
 from .srekf import SquareRootEKF
+from .cache import refresh
+
+refresh()  # before any kernel runs: a cache of other sources is dropped (estimators.cache)
 
 __all__ = [
     "EstimatorParams",

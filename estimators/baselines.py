@@ -27,7 +27,6 @@ from numba import njit
 
 from . import outputs
 from .base import BatchEstimator
-from .jit import NO_REFCOUNT
 from .kinematics import heading_speed, slip_ratio
 from .model import N_STATE, linear_model
 from .params import IDX, EstimatorParams
@@ -202,7 +201,7 @@ class ReferenceVelocity(BatchEstimator):
         return outputs.as_dicts(scalars, vectors, innovation) if out is None else out
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def _reference_step(Tb, Y, steer, prm, decel_limit, accel_limit, vx, prev_w, prev_r, has_prev, scalars, vectors):
     """:meth:`ReferenceVelocity.step` for every vehicle: its state ``vx``, ``prev_w``, ``prev_r``
     and ``has_prev`` updated in place, results into the arrays of :func:`estimators.outputs.empty`."""

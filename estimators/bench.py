@@ -8,8 +8,9 @@ compilation), so that all rows' medians span the same stretch of time: a shared 
 changes from second to second, and rows timed one after the other would each see a different
 part of it. A step either
 returns its results in new arrays in a new dict (``results`` "new dict") or writes them into
-the dict of the step before (``out=``, "into out"). Targets (2-core CI machine): SR-EKF
-≤ 15 µs for one vehicle, ≤ 3 µs per vehicle at N = 1024.
+the dict of the step before (``out=``, "into out"). The targets are ratios to the filterpy EKF
+step of one vehicle timed in the same rounds (:data:`RATIO_TARGETS`, :func:`ratios`): a ratio
+moves much less than a time with a shared machine's speed.
 """
 
 from __future__ import annotations
@@ -20,11 +21,12 @@ import numpy as np
 from numba import njit
 
 from . import flops, outputs
-from .jit import NO_REFCOUNT
 from .baselines import FilterpyEKF, FilterpyUKF, ReferenceVelocity
 from .srekf import SquareRootEKF
 
-TARGETS = {("SquareRootEKF", 1): 15.0, ("SquareRootEKF", 1024): 3.0}
+#: Targets: how many times faster than the filterpy EKF step of one vehicle a float64
+#: ``SquareRootEKF`` vehicle-step is, with a new dict, for one vehicle and at N = 1024.
+RATIO_TARGETS = {1: 15.0, 1024: 100.0}
 
 
 def _inputs(N: int):
@@ -53,7 +55,7 @@ def _block_timer(est, N: int, steps: int, into_out: bool):
 
 def run(repeats: int = 7, variant: str = "observable") -> list[dict]:
     """Time every estimator; one dict per row (estimator, N, dtype, results, µs per vehicle-step: the
-    median and the fastest round, flops, target)."""
+    median and the fastest round, flops, ratio target or None)."""
     counted = {"SquareRootEKF": flops.count_srekf_step(variant)["total"], "FilterpyEKF": flops.filterpy_ekf_flops(
         p=SquareRootEKF(variant=variant).n_meas), "FilterpyUKF": flops.filterpy_ukf_flops(
         p=SquareRootEKF(variant=variant).n_meas), "ReferenceVelocity": None}  # fmt: skip
@@ -70,7 +72,7 @@ def run(repeats: int = 7, variant: str = "observable") -> list[dict]:
         blocks.append(_block_timer(cls(**kwargs), N, steps, into_out))
         rows.append({"estimator": cls.__name__, "N": N, "dtype": np.dtype(dtype or np.float64).name,
                      "results": "into out" if into_out else "new dict", "flops": counted[cls.__name__],
-                     "target_us": TARGETS.get((cls.__name__, N))})  # fmt: skip
+                     "target_ratio": _ratio_target(cls.__name__, N, dtype, into_out)})  # fmt: skip
     times = [[] for _ in cases]
     for _ in range(repeats):
         for t, block in zip(times, blocks):
@@ -81,7 +83,32 @@ def run(repeats: int = 7, variant: str = "observable") -> list[dict]:
     return rows
 
 
-@njit(cache=True, **NO_REFCOUNT)
+def _ratio_target(name: str, N: int, dtype, into_out: bool) -> float | None:
+    """The ratio target of a row of :func:`run` (:data:`RATIO_TARGETS`), None for the others."""
+    if name != "SquareRootEKF" or dtype != np.float64 or into_out:
+        return None
+    return RATIO_TARGETS.get(N)
+
+
+def _filterpy_us(rows: list[dict]) -> float | None:
+    """The filterpy EKF row's median µs per step, None without that row."""
+    return next((r["us_per_vehicle_step"] for r in rows if r["estimator"] == "FilterpyEKF"), None)
+
+
+def ratios(rows: list[dict]) -> list[dict]:
+    """The target rows of :func:`run` against the filterpy EKF row of the same run: the ratio of the
+    medians (filterpy µs / SquareRootEKF µs per vehicle-step), its target and whether it is met."""
+    ekf = _filterpy_us(rows)
+    out = []
+    for r in rows:
+        if ekf is not None and r["target_ratio"] is not None:
+            ratio = ekf / r["us_per_vehicle_step"]
+            out.append({"N": r["N"], "us": r["us_per_vehicle_step"], "filterpy_us": ekf, "ratio": ratio,
+                        "target": r["target_ratio"], "met": ratio >= r["target_ratio"]})  # fmt: skip
+    return out
+
+
+@njit(cache=True)
 def _no_op(Tb, Y, steer, scalars, vectors, inn, X, S, G, prm, buf, rbuf):
     """Takes the one-vehicle kernel's arguments and does nothing: the cost of the call itself."""
     return 0
@@ -125,14 +152,22 @@ def split_markdown(rows: list[dict]) -> str:
 
 
 def markdown(rows: list[dict]) -> str:
-    """The timing table as Markdown."""
-    lines = ["| estimator | N | dtype | results | µs / vehicle-step (median) | fastest round | target µs "
-             "| counted flops / step |", "|---|---:|---|---|---:|---:|---:|---:|"]  # fmt: skip
+    """The timing table as Markdown, each row's speed-up over the filterpy EKF (one vehicle) beside
+    it, then the two target ratios (:func:`ratios`) and whether they are met."""
+    ekf = _filterpy_us(rows)
+    lines = ["| estimator | N | dtype | results | µs / vehicle-step (median) | fastest round | filterpy EKF / this "
+             "| target | counted flops / step |", "|---|---:|---|---|---:|---:|---:|---:|---:|"]  # fmt: skip
     for r in rows:
-        target = "" if r["target_us"] is None else f"≤ {r['target_us']:g}"
+        target = "" if r["target_ratio"] is None else f"≥ {r['target_ratio']:g}×"
         fl = "" if r["flops"] is None else f"{r['flops']:,}"
+        speedup = "" if ekf is None else f"{ekf / r['us_per_vehicle_step']:.1f}×"
         lines.append(f"| {r['estimator']} | {r['N']} | {r['dtype']} | {r['results']} | {r['us_per_vehicle_step']:.2f} "
-                     f"| {r['fastest_us']:.2f} | {target} | {fl} |")
+                     f"| {r['fastest_us']:.2f} | {speedup} | {target} | {fl} |")
+    lines.append("")
+    for q in ratios(rows):
+        lines.append(f"SquareRootEKF, N = {q['N']}, float64, new dict: {q['ratio']:.1f}× faster per vehicle-step "
+                     f"than the filterpy EKF step ({q['filterpy_us']:.2f} / {q['us']:.2f} µs; target ≥ "
+                     f"{q['target']:g}×): {'met' if q['met'] else 'NOT met'}")  # fmt: skip
     return "\n".join(lines)
 
 

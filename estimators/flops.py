@@ -27,7 +27,6 @@ from __future__ import annotations
 import types
 
 import numpy as np
-from numba.core.registry import CPUDispatcher
 
 from . import guard, kinematics, linalg, model, outputs, srekf
 from .params import EstimatorParams
@@ -131,7 +130,7 @@ def _pure(modules) -> dict:
     pure = {}
     for scope in scopes.values():
         for name, obj in list(scope.items()):
-            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ in scopes:
+            if callable(getattr(obj, "py_func", None)) and obj.py_func.__module__ in scopes:  # a numba dispatcher
                 f = obj.py_func
                 key = (f.__module__, f.__name__)
                 if key not in pure:

@@ -19,11 +19,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .jit import NO_REFCOUNT
 from .params import EstimatorParams
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def heading_speed(vx, vy, r, c, s, i, Lf, Tf, Tr):
     """``Vc`` (m/s) of wheel ``i`` (0–3: fl, fr, rl, rr) from ``c, s = cos δ, sin δ``."""
     if i < 2:
@@ -31,7 +30,7 @@ def heading_speed(vx, vy, r, c, s, i, Lf, Tf, Tr):
     return vx + (Tr if i == 3 else -Tr) * r
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def heading_speed_gradient(c, s, kf, i, Tf, Tr):
     """``d Vc / d(vx, vy, r)`` of wheel ``i`` (:func:`heading_speed`) from ``c, s = cos δ, sin δ``
     and ``kf = Lf sin δ``: fl ``(c, s, kf - Tf c)``, fr ``(c, s, kf + Tf c)``, rl ``(1, 0, -Tr)``,
@@ -41,7 +40,7 @@ def heading_speed_gradient(c, s, kf, i, Tf, Tr):
     return 1.0, 0.0, (Tr if i == 3 else -Tr)
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def slip_ratio(vc, r_omega, v_min):
     """Regularised slip ``(Vc - Rω) / max(|Vc|, |Rω|, v_min)`` clipped to [-1, 1], with ``d/dVc`` and ``d/d(Rω)``."""
     d = max(abs(vc), abs(r_omega), v_min)

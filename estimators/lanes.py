@@ -23,8 +23,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .jit import NO_REFCOUNT, c_view
-from .linalg import _FAST
+from .linalg import _FAST, view
 
 #: Vehicles per block: enough for full vector registers, small enough for the block's
 #: arrays to stay in the core's cache.
@@ -39,7 +38,7 @@ INDEX_DTYPE = np.uint32
 #: here is zero: reflector scales are taken only where the row is nonzero, and the triangles'
 #: diagonals and ``dv`` are at least the noise stds, whose squares
 #: :class:`estimators.SquareRootEKF` requires to be normal numbers of its dtype.
-_KERNEL = {"cache": True, "fastmath": _FAST, "error_model": "numpy", **NO_REFCOUNT}
+_KERNEL = {"cache": True, "fastmath": _FAST, "error_model": "numpy"}
 
 
 @njit(**_KERNEL)
@@ -279,8 +278,8 @@ def carve(buf, n, p):
     o1 = o0 + p * n * L
     o2 = o1 + 2 * n * n * L
     o3 = o2 + (n + 1) * (n + p) * L
-    A, C = c_view(buf, 0, (n, n, L)), c_view(buf, o0, (p, n, L))
-    Mw, Wt = c_view(buf, o1, (n, 2 * n, L)), c_view(buf, o2, (n + 1, n + p, L))
+    A, C = view(buf, 0, (n, n, L)), view(buf, o0, (p, n, L))
+    Mw, Wt = view(buf, o1, (n, 2 * n, L)), view(buf, o2, (n + 1, n + p, L))
     o4 = o3 + n * L
     o5 = o4 + n * L
     o6 = o5 + p * L
@@ -288,7 +287,7 @@ def carve(buf, n, p):
     o8 = o7 + n * L
     o9 = o8 + p * L
     o10 = o9 + 4 * L
-    b, bw, dv = c_view(buf, o3, (n, L)), c_view(buf, o4, (n, L)), c_view(buf, o5, (p, L))
-    y, xp, res = c_view(buf, o6, (p, L)), c_view(buf, o7, (n, L)), c_view(buf, o8, (p, L))
-    V, nis = c_view(buf, o9, (4, L)), buf[o10:o10 + L]
+    b, bw, dv = view(buf, o3, (n, L)), view(buf, o4, (n, L)), view(buf, o5, (p, L))
+    y, xp, res = view(buf, o6, (p, L)), view(buf, o7, (n, L)), view(buf, o8, (p, L))
+    V, nis = view(buf, o9, (4, L)), buf[o10:o10 + L]
     return (A, b, bw, C, dv, y), (Mw, Wt, xp, res, V, nis)

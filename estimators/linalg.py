@@ -38,7 +38,6 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from .jit import NO_REFCOUNT, c_view
 
 FORMS: dict[str, int] = {"structured": 0, "literal": 1}
 
@@ -47,7 +46,7 @@ FORMS: dict[str, int] = {"structured": 0, "literal": 1}
 _FAST = {"reassoc", "contract"}
 
 
-@njit(cache=True, fastmath=_FAST, inline="always", **NO_REFCOUNT)
+@njit(cache=True, fastmath=_FAST, inline="always")
 def _reflect(M, k, piv, c0, c1, r0, r1, trim, v):
     """Zero ``M[k, c0:c1]`` into ``M[k, piv]`` with one Householder reflector from the right.
 
@@ -99,7 +98,7 @@ def _reflect(M, k, piv, c0, c1, r0, r1, trim, v):
 WHOLE_ROWS_MAX = 16
 
 
-@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
+@njit(cache=True, fastmath=_FAST)
 def _upper_inverse(U, n, X, whole):
     """``X = U⁻¹`` for the upper triangle of ``U[:n, :n]`` (entries below it are not read).
 
@@ -129,7 +128,7 @@ def _upper_inverse(U, n, X, whole):
         X[i, i] = d
 
 
-@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
+@njit(cache=True, fastmath=_FAST)
 def _lower_solve_rows(L, m, X, c0):
     """In place ``X ← (L⁻¹ Xᵀ)ᵀ`` on the columns ``c0:c0+m`` of ``X``: each row there is a
     right-hand side of the lower ``L``. The offset, rather than a column slice of ``X``, keeps
@@ -144,7 +143,7 @@ def _lower_solve_rows(L, m, X, c0):
             xr[i] = t / L[i, i]
 
 
-@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
+@njit(cache=True, fastmath=_FAST)
 def _whiten(C, Dv, y, Wt, n, Lv, v):
     """Write ``(Dv⁻¹ [C, y])ᵀ`` into ``Wt[:, n:n+p]``; diagonal ``Dv`` is a scaling, else ``Dv`` is LQ-triangularised into ``Lv``."""
     one = Wt.dtype.type(1)
@@ -178,7 +177,7 @@ def _whiten(C, Dv, y, Wt, n, Lv, v):
     _lower_solve_rows(Lv, p, Wt, n)
 
 
-@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
+@njit(cache=True, fastmath=_FAST)
 def _finish(Wt, n, p, x1, S1, whole):
     """From the triangularised ``Wt``: ``S1 = Ra⁻¹`` (``whole``: see :func:`_upper_inverse`),
     ``x1 = S1 z1``; returns ``NIS = |z2|²``."""
@@ -197,7 +196,7 @@ def _finish(Wt, n, p, x1, S1, whole):
     return nis
 
 
-@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
+@njit(cache=True, fastmath=_FAST)
 def _structured(n, x, S, A, b, Bw, C, Dv, y, x1, S1, Mw, Ui, Wt, Lv, xp, res, v):
     """Structured two-QR step for ``n`` states; ``x1``/``S1`` may alias ``x``/``S``. ``xp`` receives ``A x + b``.
 
@@ -247,7 +246,7 @@ def _structured(n, x, S, A, b, Bw, C, Dv, y, x1, S1, Mw, Ui, Wt, Lv, xp, res, v)
     return nis
 
 
-@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
+@njit(cache=True, fastmath=_FAST)
 def _literal(n, x, S, A, b, Bw, C, Dv, y, x1, S1, L, Wt, v):
     """The paper's dense two-QR step for ``n`` states; ``x1``/``S1`` may alias ``x``/``S``."""
     zero = L.dtype.type(0)
@@ -298,10 +297,20 @@ def workspace_size(n, p, q):
 
 
 @njit(cache=True, inline="always")
+def view(buf, offset, shape):
+    """``buf[offset:offset + prod(shape)].reshape(shape)``: a C-contiguous view of the 1-D
+    C-contiguous ``buf`` (``shape`` a tuple of integers; the range must lie inside ``buf``)."""
+    size = 1
+    for d in shape:
+        size *= d
+    return buf[offset:offset + size].reshape(shape)
+
+
+@njit(cache=True, inline="always")
 def carve(buf, n, p, q):
-    """Scratch arrays of one step, ``(Mw, Ui, Wt, Lv, xp, L, res, v)``, as views of ``buf``
-    (``v`` the reflector buffer of :func:`_reflect`). Inlined, so that a caller compiled with
-    :data:`estimators.jit.NO_REFCOUNT` makes the views without counting them."""
+    """Scratch arrays of one step, ``(Mw, Ui, Wt, Lv, xp, L, res, v)``, as views of the 1-D
+    ``buf`` (``v`` the reflector buffer of :func:`_reflect`). Inlined: no tuple of arrays
+    returned through a call."""
     o0 = n * (q + n)  # ends of Mw, Ui, Wt, Lv, xp, L, res, v (no list: the views are made every step)
     o1 = o0 + n * n
     o2 = o1 + (n + 1) * (n + p)
@@ -310,8 +319,8 @@ def carve(buf, n, p, q):
     o5 = o4 + (n + p) * (n + q + p)
     o6 = o5 + p
     o7 = o6 + n + q + p
-    return (c_view(buf, 0, (n, q + n)), c_view(buf, o0, (n, n)), c_view(buf, o1, (n + 1, n + p)),
-            c_view(buf, o2, (p, p)), buf[o3:o4], c_view(buf, o4, (n + p, n + q + p)), buf[o5:o6], buf[o6:o7])
+    return (view(buf, 0, (n, q + n)), view(buf, o0, (n, n)), view(buf, o1, (n + 1, n + p)),
+            view(buf, o2, (p, p)), buf[o3:o4], view(buf, o4, (n + p, n + q + p)), buf[o5:o6], buf[o6:o7])
 
 
 @njit(cache=True)
@@ -320,7 +329,7 @@ def workspace(n, p, q, dtype):
     return carve(np.zeros(workspace_size(n, p, q), dtype), n, p, q)
 
 
-@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
+@njit(cache=True, fastmath=_FAST)
 def step_one(form, n, x, S, A, b, Bw, C, Dv, y, x1, S1, ws):
     """One step of the chosen form (0 structured, 1 literal) with workspace ``ws``; returns NIS.
 

@@ -86,7 +86,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .jit import NO_REFCOUNT
 from .params import IDX, EstimatorParams
 from .kinematics import heading_speed, heading_speed_gradient, slip_ratio
 
@@ -112,21 +111,21 @@ _lat, _latg, _lats = IDX["link_lat_std"], IDX["link_lat_gain"], IDX["link_lat_sl
 _lfade = IDX["link_lat_fade_speed"]
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def force_std(prm, j):
     """Stationary std [N] of friction force ``j`` (0-3: Fx fl..rr, 4: Fyf, 5: Fyr)."""
     Fz = prm[_Fzf] if j < 2 or j == 4 else prm[_Fzr]
     return prm[_fstd] * prm[_mu] * (Fz if j < 4 else 2.0 * Fz)
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def force_stds(prm, out):
     """Stationary std of the six friction forces [N] into ``out``."""
     for j in range(6):
         out[j] = force_std(prm, j)
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
     """Fill ``A, b, Bw, C, Dv, y`` (zeroed here) of one vehicle for the step ``X[k] → X[k+1]``.
 
@@ -146,7 +145,7 @@ def build(X, Tb, y_meas, steer, prm, n_meas, A, b, Bw, C, Dv, y):
     build_step_entries(X, Tb, y_meas, steer, prm, n_meas, A, b, C, dv, y)
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def build_constant_entries(prm, n_meas, A, bw, C, dv):
     """The entries of :func:`build`'s arrays that depend on the parameters alone, into ``A, C``
     and the diagonals ``bw`` (13) of ``Bw`` and ``dv`` (n_meas) of ``Dv``: written once, for
@@ -180,7 +179,7 @@ def build_constant_entries(prm, n_meas, A, bw, C, dv):
         C[11 + j, 11 + j] = 1.0
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def build_step_entries(X, Tb, y_meas, steer, prm, n_meas, A, b, C, dv, y):
     """:func:`build` into ``A, b, C, dv, y`` that hold :func:`build_constant_entries`'s entries and
     zeros elsewhere: the entries that depend on the state, the inputs or the steering angle.
@@ -251,7 +250,7 @@ def build_step_entries(X, Tb, y_meas, steer, prm, n_meas, A, b, C, dv, y):
             y[row] = Ca * steer
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def constrain(X, n_meas):
     """Project the updated estimate onto ``vx >= 0`` (observable variant; module docstring)."""
     if n_meas != N_MEAS and X[0] < 0.0:

@@ -7,9 +7,8 @@ import numpy as np
 from numba import njit, prange
 
 from . import guard, lanes, outputs
-from .jit import NO_REFCOUNT, c_view
 from .guard import copy_raw, decide, gate, predictions_lanes, restore_noise, screen
-from .linalg import carve, chunks_for, step_one, workspace_size
+from .linalg import carve, chunks_for, step_one, view, workspace_size
 from .base import INPUT_NAMES, BatchEstimator, shape_error
 from .model import N_MEAS, N_STATE, build_constant_entries, build_step_entries, constrain
 from .params import IDX, EstimatorParams
@@ -19,16 +18,16 @@ _Lf, _Lr, _Tf, _Tr, _Rw = IDX["Lf"], IDX["Lr"], IDX["Tf"], IDX["Tr"], IDX["Rw"]
 _vmin, _sw = IDX["slip_v_min"], IDX["sigma_omega"]
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def _finite(a):
     """Whether every entry of the C-contiguous ``a`` is finite (a loop over a flat view: no temporary array)."""
-    for v in c_view(a, 0, (a.size,)):
+    for v in a.reshape(a.size):
         if not np.isfinite(v):
             return False
     return True
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def _check_inputs(Tb, Y, steer, N, p):
     """0 when the inputs have the shapes of :data:`estimators.base.INPUT_SHAPES` for ``N`` vehicles
     and, for the paper variant (``p`` = 7 measurements), are finite; else the input's index in
@@ -58,7 +57,7 @@ def _check_inputs(Tb, Y, steer, N, p):
 REPORT_ROWS = 8
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def _row_variance(S, i, w, out):
     """``out[l] = |S[i, :, l]|²`` for the lanes ``l < w`` of ``S`` (13, 13, L): the variance of state
     ``i`` when ``P = S Sᵀ``. The whole row, zeros left of the diagonal included; the lanes innermost."""
@@ -68,7 +67,7 @@ def _row_variance(S, i, w, out):
             out[l] = t if j == 0 else out[l] + t
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def _speed_variance(S, g, w, out):
     """``out[l] = |g[:, l] S[:3, :, l]|²``: the variance of ``g · (vx, vy, r)`` with the gradient
     rows ``g`` (3, L); whole rows (``S[1, 0]``, ``S[2, :2]`` are zero)."""
@@ -78,7 +77,7 @@ def _speed_variance(S, g, w, out):
             out[l] = t * t if j == 0 else out[l] + t * t
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def _report(v0, w, x, S, Y, steer, prm, innovation, nis, res, scratch):
     """Write the results of vehicles ``v0`` to ``v0 + w - 1`` after their update into ``res``, the
     arrays of :func:`estimators.outputs.empty`. Vehicle ``v0 + l`` is lane ``l`` of ``x`` (13, L),
@@ -141,13 +140,13 @@ def _model_views(buf, p):
     ``(A, b, Bw, bw, C, Dv, dv, y)``, ``bw`` and ``dv`` strided views of the diagonals."""
     n = N_STATE
     o = workspace_size(n, p, n)
-    A, Bw = c_view(buf, o, (n, n)), c_view(buf, o + n * n, (n, n))
+    A, Bw = view(buf, o, (n, n)), view(buf, o + n * n, (n, n))
     bw = buf[o + n * n:o + 2 * n * n:n + 1]
     o += 2 * n * n
     b = buf[o:o + n]
-    C = c_view(buf, o + n, (p, n))
+    C = view(buf, o + n, (p, n))
     o += n + p * n
-    Dv, dv = c_view(buf, o, (p, p)), buf[o:o + p * p:p + 1]
+    Dv, dv = view(buf, o, (p, p)), buf[o:o + p * p:p + 1]
     y = buf[o + p * p:o + p * p + p]
     return A, b, Bw, bw, C, Dv, dv, y
 
@@ -173,7 +172,7 @@ def _model_of(x, S, g, Tb, y, steer, prm, p, A, b, bw, C, dv, ym, gated):
         restore_noise(dv, prm)
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def _run_range(lo, hi, X, S, G, Tb, Y, steer, prm, p, res, buf, rbuf):
     """Step vehicles ``lo:hi`` one at a time; results into ``res`` (:func:`_report`, its scratch
     and the step's NIS in ``rbuf``). ``G`` (N, :data:`estimators.guard.WIDTH`): the guard's rows
@@ -185,7 +184,7 @@ def _run_range(lo, hi, X, S, G, Tb, Y, steer, prm, p, res, buf, rbuf):
     """
     ws = carve(buf, N_STATE, p, N_STATE)
     A, b, Bw, bw, C, Dv, dv, y = _model_views(buf, p)
-    rbuf1 = c_view(rbuf, 0, (REPORT_ROWS + 1, 1))  # the report's scratch, then the NIS
+    rbuf1 = view(rbuf, 0, (REPORT_ROWS + 1, 1))  # the report's scratch, then the NIS
     Yc, dc = G[:, guard.CLEAN:guard.CLEAN + N_MEAS], G[:, guard.CLEAN + guard.STEER]
     for v in range(lo, hi):
         _model_of(X[v], S[v], G[v], Tb[v], Y[v], steer[v], prm, p, A, b, bw, C, dv, y, True)
@@ -195,7 +194,7 @@ def _run_range(lo, hi, X, S, G, Tb, Y, steer, prm, p, res, buf, rbuf):
         _report(v, 1, x, Sv, Yc, dc, prm, innovation, rbuf1[REPORT_ROWS], res, rbuf1)
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def _run_lanes(lo, hi, X, S, G, Tb, Y, steer, prm, p, res, buf, ibuf, rbuf):
     """:func:`_run_range` in blocks of :data:`estimators.lanes.LANES` vehicles (:func:`estimators.lanes.step_block`),
     ``lo`` a multiple of it; the state in lane blocks: vehicle ``v`` is lane ``v % LANES`` of block
@@ -204,11 +203,11 @@ def _run_lanes(lo, hi, X, S, G, Tb, Y, steer, prm, p, res, buf, ibuf, rbuf):
     mats, scratch = lanes.carve(buf, n, p)
     A, b, bw, C, dv, y = mats
     innovation, nis = scratch[3], scratch[5]
-    rbuf_l = c_view(rbuf, 0, (REPORT_ROWS, lanes.LANES))
+    rbuf_l = view(rbuf, 0, (REPORT_ROWS, lanes.LANES))
     o = REPORT_ROWS * lanes.LANES  # then the gate's scratch (estimators.guard.predictions_lanes)
-    pred, std = c_view(rbuf, o, (N_MEAS, lanes.LANES)), c_view(rbuf, o + N_MEAS * lanes.LANES, (N_MEAS, lanes.LANES))
+    pred, std = view(rbuf, o, (N_MEAS, lanes.LANES)), view(rbuf, o + N_MEAS * lanes.LANES, (N_MEAS, lanes.LANES))
     o += 2 * N_MEAS * lanes.LANES
-    H, T = c_view(rbuf, o, (N_STATE, lanes.LANES)), c_view(rbuf, o + N_STATE * lanes.LANES, (N_STATE, lanes.LANES))
+    H, T = view(rbuf, o, (N_STATE, lanes.LANES)), view(rbuf, o + N_STATE * lanes.LANES, (N_STATE, lanes.LANES))
     Yc, dc = G[:, guard.CLEAN:guard.CLEAN + N_MEAS], G[:, guard.CLEAN + guard.STEER]
     for v0 in range(lo, hi, lanes.LANES):
         w = min(lanes.LANES, hi - v0)
@@ -245,7 +244,7 @@ def _run_parallel(N, X, S, G, Tb, Y, steer, prm, p, res, buf, ibuf, rbuf):
 LANES_MIN_BATCH = 8
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def _set_up_models(buf, prm, p, in_lanes):
     """Write the model's constant entries (:func:`estimators.model.build_constant_entries`) into
     every chunk of the zeroed scratch ``buf``: into every lane of a lane block's model
@@ -282,7 +281,7 @@ def scratch_arrays(N: int, p: int, dtype, prm: np.ndarray) -> tuple:
 BAD_RESULTS = 7
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def _results_fit(scalars, vectors, inn, N):
     """Whether the result arrays have the shapes of :func:`estimators.outputs.shapes` for ``N``
     vehicles and ``inn.shape[1]`` measurements (the callers check that number against their
@@ -291,7 +290,7 @@ def _results_fit(scalars, vectors, inn, N):
             and vectors.shape[1] == N and vectors.shape[2] == 4 and inn.shape[0] == N)  # fmt: skip
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def _step_one_by_one(Tb, Y, steer, scalars, vectors, inn, X, S, G, prm, buf, rbuf):
     """Check the result arrays (:data:`BAD_RESULTS`) and the inputs (:func:`_check_inputs`'s
     code), nothing updated unless both pass (0), then step every vehicle one at a time (batches
@@ -305,7 +304,7 @@ def _step_one_by_one(Tb, Y, steer, scalars, vectors, inn, X, S, G, prm, buf, rbu
     return bad
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def _lanes_check(Tb, Y, steer, scalars, vectors, inn, X, buf):
     """The checks of :func:`_step_one_by_one` for a batch in lane blocks (the number of vehicles
     that of the results): :data:`BAD_RESULTS`, :func:`_check_inputs`'s code, or 0."""
@@ -316,7 +315,7 @@ def _lanes_check(Tb, Y, steer, scalars, vectors, inn, X, buf):
     return _check_inputs(Tb, Y, steer, N, p)
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def _step_in_lanes(Tb, Y, steer, scalars, vectors, inn, X, S, G, prm, buf, ibuf, rbuf):
     """:func:`_step_one_by_one` in lane blocks on this thread (:func:`_lanes_check`, :func:`_run_lanes`)."""
     bad = _lanes_check(Tb, Y, steer, scalars, vectors, inn, X, buf)
@@ -326,7 +325,7 @@ def _step_in_lanes(Tb, Y, steer, scalars, vectors, inn, X, S, G, prm, buf, ibuf,
     return bad
 
 
-@njit(cache=True, **NO_REFCOUNT)
+@njit(cache=True)
 def _step_in_lanes_threaded(Tb, Y, steer, scalars, vectors, inn, X, S, G, prm, buf, ibuf, rbuf):
     """:func:`_step_in_lanes` over ``buf.shape[0]`` threads' chunks (:func:`_run_parallel`)."""
     bad = _lanes_check(Tb, Y, steer, scalars, vectors, inn, X, buf)

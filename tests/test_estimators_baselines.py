@@ -250,7 +250,12 @@ def test_bench_runs_and_prints_a_table():
     assert all(0 < r["fastest_us"] <= r["us_per_vehicle_step"] for r in rows)
     assert {(r["N"], r["dtype"]) for r in rows if r["results"] == "into out"} == {(1, "float64"), (1, "float32")}
     table = bench.markdown(rows)
-    assert table.count("\n") == len(rows) + 1 and "≤ 15" in table and "≤ 3" in table
+    assert table.count("\n") == len(rows) + 4 and "≥ 15×" in table and "≥ 100×" in table
+    ratios = bench.ratios(rows)
+    assert [(q["N"], q["target"]) for q in ratios] == [(1, 15.0), (1024, 100.0)]
+    for q in ratios:
+        assert q["ratio"] == pytest.approx(q["filterpy_us"] / q["us"]) and q["met"] == (q["ratio"] >= q["target"])
+        assert ("met" if q["met"] else "NOT met") in table
     parts = bench.split(repeats=1, steps=3)
     assert len(parts) == 6 and all(0 < r["us"] < np.inf for r in parts)
     assert bench.split_markdown(parts).count("\n") == len(parts) + 1
