@@ -50,12 +50,18 @@ def _bench_one(algo: str, steps: int) -> dict:
     from stable_baselines3.common.vec_env import VecNormalize
 
     from abs_env.sb3 import make_vec_env
+    from abs_env.wheels import make_wheel_vec_env
     from agents.rl import _algo_class
     from agents.train import ENV_IDS, INTERFACE_OF, _normalize_kwargs, algorithm_kwargs, load_hyperparams
 
     hp = load_hyperparams(algo, env_id=ENV_IDS[0])  # the default environment of abs-env train, and its section
     n = int(hp.get("n_envs", 1))
-    timed = TimedVecEnv(make_vec_env(num_envs=n, seed=0, interface=INTERFACE_OF[ENV_IDS[0]], **hp.get("env_kwargs", {})))
+    env_kwargs = hp.get("env_kwargs", {})
+    samples = 4 if hp.get("wheel_shared") else 1  # SB3 samples per vehicle step
+    if samples == 4:
+        timed = TimedVecEnv(make_wheel_vec_env(num_vehicles=n, seed=0, **env_kwargs))
+    else:
+        timed = TimedVecEnv(make_vec_env(num_envs=n, seed=0, interface=INTERFACE_OF[ENV_IDS[0]], **env_kwargs))
     norm = _normalize_kwargs(hp)
     venv = VecNormalize(timed, **norm) if norm is not None else timed
     kwargs = algorithm_kwargs(hp)
@@ -66,17 +72,20 @@ def _bench_one(algo: str, steps: int) -> dict:
     start = model.num_timesteps
     timed.seconds = 0.0
     t0 = time.perf_counter()
-    model.learn(steps, reset_num_timesteps=False)
+    model.learn(samples * steps, reset_num_timesteps=False)
     wall = time.perf_counter() - t0
     venv.close()
-    done = model.num_timesteps - start
-    return {"algo": algo, "num_envs": n, "steps": done, "wall": wall, "fps": done / wall, "env_share": timed.seconds / wall}
+    done = (model.num_timesteps - start) // samples
+    return {"algo": algo, "num_envs": n, "steps": done, "wall": wall, "fps": done / wall, "env_share": timed.seconds / wall,
+            "wheel_shared": samples == 4}
 
 
 def format_rl(rows: list[dict]) -> str:
     """Markdown table of :func:`bench_rl`."""
-    lines = ["SB3 training on the native vector env (random scenario, shipped hyperparameters, 1 torch / 1 numba thread)",
-             "", "| algorithm | envs | steps timed | frames / s | time in the environment |", "|---|---:|---:|---:|---:|"]
-    lines += [f"| {r['algo'].upper()} | {r['num_envs']} | {r['steps']} | {r['fps']:.0f} | {100 * r['env_share']:.0f} % |"
-              for r in rows]
+    lines = ["SB3 training on the native vector env (random scenario, shipped hyperparameters, 1 torch / 1 numba thread; "
+             "frames are vehicle steps, four samples each for a wheel-shared policy)",
+             "", "| algorithm | vehicles | wheel-shared | steps timed | frames / s | time in the environment |",
+             "|---|---:|---|---:|---:|---:|"]
+    lines += [f"| {r['algo'].upper()} | {r['num_envs']} | {'yes' if r['wheel_shared'] else 'no'} | {r['steps']} | "
+              f"{r['fps']:.0f} | {100 * r['env_share']:.0f} % |" for r in rows]
     return "\n".join(lines)

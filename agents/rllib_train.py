@@ -68,6 +68,8 @@ MAPPING = {
 SB3_ONLY_EXPLAINED = {
     "target_kl": "SB3 stops an update's epochs early; RLlib's PPO has no such stop (use_kl_loss is off here)",
     "use_sde": "state-dependent exploration has no RLlib counterpart",
+    "wheel_shared": "the wheel-shared set-up (abs_env.wheels) trains on the SB3 route only; the RLlib route "
+                    "trains one policy per vehicle (wheel_shared: false)",
 }
 
 
@@ -100,6 +102,16 @@ def _policy_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
     return parse_kwargs(value) if isinstance(value, str) else dict(value)
 
 
+def vehicle_section(hp: dict[str, Any]) -> dict[str, Any]:
+    """The YAML section for the RLlib route, which trains one policy per vehicle: a section with
+    ``wheel_shared: true`` (the SB3 route's wheel-shared set-up) is used without it, and a line says so."""
+    if hp.get("wheel_shared") is True:
+        print("note: wheel_shared is a set-up of the SB3 route (abs_env.wheels); the RLlib route trains one policy "
+              "per vehicle under the section's other settings", flush=True)
+        return {**hp, "wheel_shared": False}
+    return hp
+
+
 def rllib_settings(hp: dict[str, Any], n_envs: int | None = None, total: int | None = None) -> dict[str, Any]:
     """The YAML section ``hp`` as RLlib PPO settings (:data:`MAPPING`): keys ``training`` (PPOConfig.training's
     arguments), ``model`` (DefaultModelConfig's), ``log_std_init``, ``normalize`` (None, or the MeanStdFilter's
@@ -109,7 +121,7 @@ def rllib_settings(hp: dict[str, Any], n_envs: int | None = None, total: int | N
     check_hyperparams(hp)
     known = {k.split(".")[0] for k in MAPPING}
     for key in hp:
-        if key not in known:
+        if key not in known and not (key == "wheel_shared" and hp[key] is False):
             why = SB3_ONLY_EXPLAINED.get(key, "no RLlib counterpart here")
             raise ValueError(f"hyperparameter {key!r} of the SB3 route: {why}; the RLlib route maps "
                              f"{', '.join(sorted(known))}")
@@ -403,7 +415,7 @@ def train(scenario: str | None = None, timesteps: int | None = None, seed: int =
 
     require_rllib()
     check_backend("ray", address, num_cpus)
-    hp = load_hyperparams("ppo", hyperparams, check_env_id(env_id))
+    hp = vehicle_section(load_hyperparams("ppo", hyperparams, check_env_id(env_id)))
     env_kwargs = run_env_kwargs(hp, scenario)
     settings = rllib_settings(hp, num_envs, timesteps)
     seed, threads = _count("seed", seed, 0), _count("threads", threads, 1)

@@ -158,7 +158,7 @@ def write_results(results, out: Path, hp: dict[str, Any]) -> dict[str, Any] | No
 def main(argv: list[str] | None = None) -> None:
     """``python -m agents.rllib_tune [--trials N] [--iterations N] [--eval-every N] [--scheduler asha|fifo] ...``"""
     from agents.ray_backend import RayUnavailable, connect
-    from agents.rllib_train import RLlibUnavailable, require_rllib
+    from agents.rllib_train import RLlibUnavailable, require_rllib, vehicle_section
 
     p = argparse.ArgumentParser(prog="python -m agents.rllib_tune", allow_abbrev=False,
                                 description="Ray Tune over the PPO hyperparameters (RLlib), on the evaluation score.")
@@ -184,7 +184,7 @@ def main(argv: list[str] | None = None) -> None:
         from agents.harness import check_backend, check_writable
 
         check_backend("ray", args.address, args.num_cpus)
-        hp = load_hyperparams("ppo", args.hyperparams, args.env)
+        hp = vehicle_section(load_hyperparams("ppo", args.hyperparams, args.env))
         overrides = {"n_steps": args.n_steps, "batch_size": args.batch_size}
         hp.update({k: v for k, v in overrides.items() if v is not None})
         if args.scenario is not None:

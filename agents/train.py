@@ -399,11 +399,6 @@ def train(algo: str = "ppo", scenario: str | None = None, timesteps: int | None 
     eval_freq, checkpoint_freq = _count("eval_freq", eval_freq, 0), _count("checkpoint_freq", checkpoint_freq, 0)
     eval_seeds, eval_scenarios = check_evaluation(eval_seeds, eval_scenarios) if eval_freq else (range(0), ())
     _env_kwargs(env_kwargs)  # a bad scenario mix fails here, before anything is built
-    wheel = hp.get("wheel_shared", False)
-    if not isinstance(wheel, bool) or (wheel and env_id != abs_env.ENV_ID_V1):
-        raise ValueError(f"wheel_shared: true (only for {abs_env.ENV_ID_V1}) or false, got {wheel!r} for {env_id}")
-    if wheel and imitate:
-        raise ValueError("imitate: a wheel-shared policy learns from scratch (the imitation data are whole vehicles')")
     if init is not None:
         init = Path(init)
         if not init.is_file():
@@ -425,6 +420,11 @@ def train(algo: str = "ppo", scenario: str | None = None, timesteps: int | None 
                              f"{', '.join(c for c in CONTROLLERS if c != RLAgent.name)}")
         make_controller(name, **params)  # unknown parameters fail here
         imitate_steps = _count("imitate_steps", imitate_steps, 1)
+    wheel = hp.get("wheel_shared", False)
+    if not isinstance(wheel, bool) or (wheel and env_id != abs_env.ENV_ID_V1):
+        raise ValueError(f"wheel_shared: true (only for {abs_env.ENV_ID_V1}) or false, got {wheel!r} for {env_id}")
+    if wheel and imitate:
+        raise ValueError("imitate: a wheel-shared policy learns from scratch (the imitation data are whole vehicles')")
     if imitate_scenario is not None:
         _env_kwargs({"scenario": imitate_scenario})
     if out is not None:

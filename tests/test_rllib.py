@@ -28,7 +28,12 @@ from agents.train import load_hyperparams
 
 ROOT = Path(__file__).resolve().parents[1]
 # Two iterations of 2 environments x 64 steps; the rest as the shipped ABS-v1 section.
-TINY = {"n_envs": 2, "n_timesteps": 256, "n_steps": 64, "batch_size": 64, "n_epochs": 2}
+TINY = {"n_envs": 2, "n_timesteps": 256, "n_steps": 64, "batch_size": 64, "n_epochs": 2, "wheel_shared": False}
+
+
+def vehicle_hp() -> dict:
+    """The shipped ABS-v1 section as one policy per vehicle (the RLlib route has no wheel-shared set-up)."""
+    return {**load_hyperparams("ppo"), "wheel_shared": False}
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +69,7 @@ def _observations(n: int = 8, steps: int = 25) -> np.ndarray:
 
 
 def test_the_shipped_yaml_maps_to_rllib_s_names():
-    hp = load_hyperparams("ppo")
+    hp = vehicle_hp()
     s = R.rllib_settings(hp)
     t = s["training"]
     assert t["train_batch_size_per_learner"] == hp["n_steps"] * hp["n_envs"] and s["num_envs"] == hp["n_envs"]
@@ -77,7 +82,7 @@ def test_the_shipped_yaml_maps_to_rllib_s_names():
     assert (m["fcnet_hiddens"], m["fcnet_activation"], m["vf_share_layers"], m["free_log_std"]) == \
         ([64, 64], "tanh", False, True)
     assert s["log_std_init"] == -1.0 and s["normalize"] == {"clip_by_value": 10.0}
-    assert s["total"] == hp["n_timesteps"] and R.rllib_settings(hp, 4, 1000)["num_envs"] == 4
+    assert s["total"] == hp["n_timesteps"] and R.rllib_settings(hp, 8, 1000)["num_envs"] == 8
     assert R.rllib_settings({**hp, "learning_rate": "lin_1e-3"}, total=1000)["training"]["lr"] == [[0, 1e-3],
                                                                                                  [1000, 0.0]]
     assert R.rllib_settings({**hp, "normalize": False})["normalize"] is None
@@ -97,10 +102,11 @@ def test_the_shipped_yaml_maps_to_rllib_s_names():
     ({"policy_kwargs": "dict(activation_fn=nn.ELU)"}, "activation_fn"),
     ({"policy_kwargs": "dict(squash_output=True)"}, "squash_output"),
     ({"gamma": 1.5}, "gamma"),
+    ({"wheel_shared": True}, "wheel-shared"),
 ])
 def test_a_setting_without_an_rllib_counterpart_is_refused(change, word):
     with pytest.raises(ValueError, match=word):
-        R.rllib_settings({**load_hyperparams("ppo"), **change})
+        R.rllib_settings({**vehicle_hp(), **change})
 
 
 def test_two_iterations_then_an_sb3_folder_that_acts_as_the_rllib_module(embedded_ray, tiny, tmp_path):
@@ -175,7 +181,7 @@ def test_abs_env_train_backend_rllib_writes_a_run_folder_that_evaluate_takes(emb
     (["--backend", "spark"], "invalid choice"),
 ])
 def test_train_refuses_what_does_not_apply_with_status_2_and_makes_nothing(args, word, tmp_path, capsys):
-    (tmp_path / "kl.yml").write_text(yaml.safe_dump({abs_env.ENV_ID_V1: {**load_hyperparams("ppo"),
+    (tmp_path / "kl.yml").write_text(yaml.safe_dump({abs_env.ENV_ID_V1: {**vehicle_hp(),
                                                                          "target_kl": 0.02}}))
     out = tmp_path / "out"
     with pytest.raises(SystemExit) as stop:

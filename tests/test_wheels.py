@@ -109,3 +109,32 @@ def test_an_agent_applies_a_wheel_shared_policy_to_each_wheel():
     per_wheel, _ = model.predict(W.wheel_observations(obs).reshape(20, -1), deterministic=True)
     np.testing.assert_array_equal(action, W.rate_to_action(obs, per_wheel.reshape(5, 4)))
     np.testing.assert_array_equal(agent.predict(obs[3])[0], action[3])
+
+
+def test_abs_env_train_trains_the_shipped_wheel_shared_section_in_vehicle_steps(tmp_path):
+    import csv
+
+    from agents.rl import RLAgent
+    from agents.train import load_hyperparams, train
+
+    assert load_hyperparams("ppo")["wheel_shared"] is True
+    out = train("ppo", scenario="straight_dry", timesteps=512, num_envs=2, out=tmp_path / "w", eval_freq=512,
+                eval_seeds=1, eval_scenarios=("straight_dry",), checkpoint_freq=0, progress=False)
+    agent = RLAgent.load(out / "model.zip")
+    assert agent.wheel_shared and agent.model.num_timesteps == 4 * 512  # four wheel samples per vehicle step
+    rows = list(csv.DictReader((out / "evaluations.csv").open()))
+    assert [int(r["timesteps"]) for r in rows] == [512]
+
+
+def test_wheel_shared_training_refuses_abs_v0_and_imitation(tmp_path):
+    import yaml
+
+    from agents.train import load_hyperparams, train
+
+    with pytest.raises(ValueError, match="imitate: a wheel-shared policy"):
+        train("ppo", timesteps=8, out=tmp_path / "a", imitate="pi_slip")
+    path = tmp_path / "h.yml"
+    path.write_text(yaml.safe_dump({"abs_env/ABS-v0": {**load_hyperparams("ppo", env_id="abs_env/ABS-v0"),
+                                                       "wheel_shared": True}}))
+    with pytest.raises(ValueError, match="wheel_shared: true .only for abs_env/ABS-v1"):
+        train("ppo", timesteps=8, out=tmp_path / "b", hyperparams=path, env_id="abs_env/ABS-v0")
