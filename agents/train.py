@@ -282,8 +282,18 @@ class BrakingEval(BaseCallback):
         self.samples = int(samples_per_step)  # SB3 samples per environment step: 4 for a wheel-shared policy
         self.out, self.freq, self.scenarios, self.seeds = out, int(freq) * self.samples, tuple(scenarios), tuple(seeds)
         self.env_kwargs = {k: v for k, v in env_kwargs.items() if k in ("tire", "estimator", "obs_mode", "action_scale")}
-        self.best = -np.inf
+        self.best = self._best_so_far()
         self.next_at = 0
+
+    def _best_so_far(self) -> float:
+        """The best score in the run folder's evaluations.csv (a resumed run keeps its best model unless it
+        beats it), -inf without one."""
+        path = self.out / "evaluations.csv"
+        if not path.is_file():
+            return -np.inf
+        with path.open(newline="") as f:
+            scores = [float(r["score"]) for r in csv.DictReader(f)]
+        return max(scores, default=-np.inf)
 
     def _on_training_start(self) -> None:
         self.next_at = self.num_timesteps + self.freq

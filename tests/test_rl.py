@@ -112,6 +112,15 @@ def test_resume_continues_to_the_total(smoke_run):
     assert RLAgent.load(out / "model.zip").model.num_timesteps >= 1536
 
 
+def test_a_resumed_run_keeps_its_best_score(tmp_path):
+    from agents.train import BrakingEval
+
+    assert BrakingEval(tmp_path, 10, ["straight_dry"], [1000], {}).best == -np.inf
+    (tmp_path / "evaluations.csv").write_text("timesteps,scenario,efficiency,lock_time,unstable,stable_efficiency,"
+                                              "score\n10,straight_dry,0.9,0,0,0.9,0.9\n20,straight_dry,0.5,0,0,0.5,0.5\n")
+    assert BrakingEval(tmp_path, 10, ["straight_dry"], [1000], {}).best == 0.9
+
+
 def test_save_then_load_gives_identical_actions(smoke_run, tmp_path):
     agent = RLAgent.load(smoke_run / "model.zip")
     agent.model.save(tmp_path / "model.zip")
