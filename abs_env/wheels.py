@@ -102,14 +102,15 @@ def wheel_observation_space() -> spaces.Box:
 class WheelVecEnv(VecEnv):
     """SB3 VecEnv of the 4 N wheels of N ABS-v1 vehicles (wheel 4 n + i is wheel i of vehicle n);
     actions (4 N, 1) on [-1, 1], rates of the brake fraction (:func:`rate_to_action`); kwargs as
-    ``ABSVecEnv`` (``interface`` is always "v1", with its ``action_mode="fraction"``). The four
+    ``ABSVecEnv`` (``interface`` is always "v1", with ``action_mode="fraction"`` and
+    ``action_scale="log"``, the map :func:`rate_to_action` inverts). The four
     wheels of a vehicle end their episodes together and each gets the vehicle's episode metrics
     in its info."""
 
     def __init__(self, num_vehicles: int = 4, **kwargs: Any) -> None:
-        for key, value in (("interface", "v1"), ("action_mode", "fraction")):
+        for key, value in (("interface", "v1"), ("action_mode", "fraction"), ("action_scale", "log")):
             if kwargs.get(key, value) != value:
-                raise ValueError(f"WheelVecEnv: {key} must be {value!r} (wheel-shared policies act on ABS-v1's "
+                raise ValueError(f"WheelVecEnv: {key} must be {value!r} (wheel-shared policies act on ABS-v1's log-scale "
                                  f"fraction of the demand), got {kwargs[key]!r}")
         kwargs["interface"] = "v1"
         self.vehicles = ABSVecEnv(num_vehicles, **kwargs)

@@ -88,6 +88,8 @@ def test_the_wheel_env_refuses_another_interface_or_action_mode_and_a_wrong_acti
         W.WheelVecEnv(1, interface="v0")
     with pytest.raises(ValueError, match="action_mode must be 'fraction'"):
         W.WheelVecEnv(1, action_mode="valve")
+    with pytest.raises(ValueError, match="action_scale must be 'log'"):
+        W.WheelVecEnv(1, action_scale="linear")
     env = W.WheelVecEnv(1, scenario="straight_dry")
     env.reset()
     with pytest.raises(ValueError, match="one entry per wheel"):
