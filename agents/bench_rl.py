@@ -49,19 +49,13 @@ def _bench_one(algo: str, steps: int) -> dict:
     """One algorithm's row of :func:`bench_rl`."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from abs_env.sb3 import make_vec_env
-    from abs_env.wheels import make_wheel_vec_env
     from agents.rl import _algo_class
-    from agents.train import ENV_IDS, INTERFACE_OF, _normalize_kwargs, algorithm_kwargs, load_hyperparams
+    from agents.train import ENV_IDS, _normalize_kwargs, algorithm_kwargs, load_hyperparams, training_env
 
     hp = load_hyperparams(algo, env_id=ENV_IDS[0])  # the default environment of abs-env train, and its section
     n = int(hp.get("n_envs", 1))
-    env_kwargs = hp.get("env_kwargs", {})
-    samples = 4 if hp.get("wheel_shared") else 1  # SB3 samples per vehicle step
-    if samples == 4:
-        timed = TimedVecEnv(make_wheel_vec_env(num_vehicles=n, seed=0, **env_kwargs))
-    else:
-        timed = TimedVecEnv(make_vec_env(num_envs=n, seed=0, interface=INTERFACE_OF[ENV_IDS[0]], **env_kwargs))
+    venv, samples = training_env(hp, ENV_IDS[0], n, 0, **hp.get("env_kwargs", {}))
+    timed = TimedVecEnv(venv)
     norm = _normalize_kwargs(hp)
     venv = VecNormalize(timed, **norm) if norm is not None else timed
     kwargs = algorithm_kwargs(hp)

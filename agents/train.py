@@ -449,15 +449,24 @@ def train(algo: str = "ppo", scenario: str | None = None, timesteps: int | None 
                     imitation, init, env_id)
 
 
+def training_env(hp: dict[str, Any], env_id: str, n_envs: int, seed: int | None, **env_kwargs: Any):
+    """The SB3 vector env a YAML section trains on, and its SB3 samples per vehicle step: the wheels
+    of ``n_envs`` vehicles (``abs_env.wheels``, 4) with ``wheel_shared: true``, else ``n_envs``
+    vehicles of ``env_id`` (1)."""
+    from abs_env.sb3 import make_vec_env
+    from abs_env.wheels import make_wheel_vec_env
+
+    if hp.get("wheel_shared", False):
+        return make_wheel_vec_env(num_vehicles=n_envs, seed=seed, **env_kwargs), 4
+    return make_vec_env(num_envs=n_envs, seed=seed, interface=INTERFACE_OF[env_id], **env_kwargs), 1
+
+
 def _run(cls, hp, algo, env_kwargs, total, n_envs, seed, out, resume, eval_freq, eval_seeds, eval_scenarios,
          checkpoint_freq, progress, command, imitation, init=None, env_id: str = abs_env.ENV_ID_V1) -> Path:
     """The body of :func:`train`, with validated arguments."""
     imitate, imitate_steps = imitation["imitate"], imitation["imitate_steps"]
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     from stable_baselines3.common.vec_env import VecNormalize
-
-    from abs_env.sb3 import make_vec_env
-    from abs_env.wheels import make_wheel_vec_env
 
     built = _env_kwargs(env_kwargs)  # a scenario mix as a ScenarioMix
     label = built.get("scenario", "straight_dry")
@@ -466,13 +475,8 @@ def _run(cls, hp, algo, env_kwargs, total, n_envs, seed, out, resume, eval_freq,
 
     check_writable(out)
     interface = INTERFACE_OF[env_id]
-    wheel = hp.get("wheel_shared", False)
-    samples = 4 if wheel else 1  # SB3 samples per environment step
     try:  # the environment's keyword arguments are checked by the core: a bad one is a ValueError here
-        if wheel:
-            venv = make_wheel_vec_env(num_vehicles=n_envs, seed=seed, **built)
-        else:
-            venv = make_vec_env(num_envs=n_envs, seed=seed, interface=interface, **built)
+        venv, samples = training_env(hp, env_id, n_envs, seed, **built)
     except TypeError as err:
         raise ValueError(f"env_kwargs: {err}") from None
     norm = _normalize_kwargs(hp)
