@@ -21,7 +21,7 @@ from abs_env import observation as O
 from abs_env.estimation import ESTIMATORS, make_estimator
 from abs_env import metrics as M
 from abs_env.scenarios import FULL, BrakeDemand, RandomScenario, Scenario, SteerProfile, get_scenario, max_duration
-from abs_env.sensors import AX, BRAKE, NC, OMEGA, STEER, SensorConfig, SensorFaults, Sensors
+from abs_env.sensors import AX, BRAKE, NC, OMEGA, STEER, YAW_RATE, SensorConfig, SensorFaults, Sensors
 from abs_env.tires import TIRE_MODELS
 from abs_env.vehicle import GRAVITY, Vehicle, VehicleParams
 from abs_env.vehicle import layout as L
@@ -329,7 +329,8 @@ class ABSCore:
         self.truth = truth
         self.meas[idx] = self.sensors.measure(truth, idx)
         wheel = self.meas[idx, OMEGA : OMEGA + 4]
-        self.estimator.reset(idx, vx0=wheel.mean(axis=1) * self.base_params.wheel_radius, omega0=wheel)
+        self.estimator.reset(idx, vx0=wheel.mean(axis=1) * self.base_params.wheel_radius, omega0=wheel,
+                             r0=self.meas[idx, YAW_RATE])
         self.est = self.estimator.current
         self._driver(truth["t"])
         self._prev_dist[idx] = truth["distance"][idx]

@@ -57,16 +57,19 @@ class EstimatorStage:
         if self.peak is not None:
             self.peak.prior(np.arange(num_envs), self.current)
 
-    def reset(self, indices: np.ndarray, vx0: np.ndarray, omega0: np.ndarray) -> None:
-        """Restart the estimates of `indices` from free rolling at vx0 (m/s) with wheel speeds omega0 (rad/s).
+    def reset(self, indices: np.ndarray, vx0: np.ndarray, omega0: np.ndarray, r0: np.ndarray | float = 0.0) -> None:
+        """Restart the estimates of `indices` from free rolling at vx0 (m/s) with wheel speeds omega0
+        (rad/s) and yaw rate r0 (rad/s: the gyro's first sample, so that a car reset on a circle is
+        not reported going straight until the first update; vy starts at 0 with its prior std).
 
         ``current`` becomes a new dict of new arrays: dicts handed out before stay as they were.
         """
-        self.estimator.reset(vx0=vx0, omega0=omega0, indices=indices)
+        r0 = np.broadcast_to(np.asarray(r0, dtype=np.float64), np.shape(vx0))
+        self.estimator.reset(vx0=vx0, r0=r0, omega0=omega0, indices=indices)
         c = {k: v.copy() for k, v in self.current.items() if k != "std"}
         c["std"] = {k: v.copy() for k, v in self.current["std"].items()}
         self.current = c
-        c["vx"][indices], c["vy"][indices], c["r"][indices] = vx0, 0.0, 0.0
+        c["vx"][indices], c["vy"][indices], c["r"][indices] = vx0, 0.0, r0
         c["omega"][indices] = omega0
         c["Fx"][indices], c["Fyf"][indices], c["Fyr"][indices], c["nis"][indices] = 0.0, 0.0, 0.0, 0.0
         c["sensor_ok"][indices], c["rejected"][indices] = True, 0
@@ -75,7 +78,7 @@ class EstimatorStage:
             self.peak.reset(indices)
             self.peak.prior(indices, c)
         p = self.estimator.params
-        c["slip"][indices] = slip(vx0, 0.0, 0.0, omega0, np.zeros(len(indices)), p)
+        c["slip"][indices] = slip(vx0, 0.0, r0, omega0, np.zeros(len(indices)), p)
         std = self.estimator.default_std0
         for key, value in (("vx", std[0]), ("vy", std[1]), ("r", std[2]), ("omega", std[3:7]), ("Fx", std[7:11]),
                            ("Fyf", std[11]), ("Fyr", std[12])):

@@ -29,3 +29,20 @@ def test_partial_reset_leaves_the_other_vehicles_alone(cls):
     assert before["vx"].shape == (3,)
     with pytest.raises(ValueError, match="indices"):
         est.reset(vx0=1.0, indices=[7])
+
+
+@pytest.mark.parametrize("estimator", ["srekf", "ekf", "wheel_speed"])
+def test_an_environment_reset_on_a_circle_starts_the_estimate_at_the_gyro_yaw_rate(estimator):
+    """braking_in_turn starts on a 100 m circle at 20 m/s (r = 0.2 rad/s): the reset observation's
+    yaw rate is the gyro's first sample, the one a measured observation shows, not 0."""
+    import gymnasium as gym
+
+    import abs_env
+
+    seen = {}
+    for mode in ("estimated", "measured"):
+        env = gym.make("abs_env/ABS-v1", scenario="braking_in_turn", obs_mode=mode, estimator=estimator)
+        obs, info = env.reset(seed=3)
+        seen[mode] = float(abs_env.decode_obs(obs)["r"])
+    assert seen["estimated"] == pytest.approx(seen["measured"], abs=1e-6)
+    assert seen["estimated"] == pytest.approx(0.2, abs=0.02)  # gyro noise 0.005 and bias 0.002 rad/s (scaled ≤ 2)
