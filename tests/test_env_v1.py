@@ -255,3 +255,24 @@ def test_the_lock_charge_is_a_share_of_the_stop_on_every_surface(scenario):
     _, rewards, info = _episode(env, _neutral)
     assert info["episode_metrics"]["lock_time"] > 1.0
     assert 0.7 <= -rewards.sum() <= 1.3
+
+
+def test_the_slip_charge_is_the_relative_slip_error_capped_at_one():
+    """Slip weight 1 alone, one car at 20 m/s braking on snow (peak slip 0.03): a wheel's charge is
+    τ min(|s - s*| / s*, 1): 0 at the peak, half at 1.5 s*, and the full τ from twice the peak on
+    (at 0.2 slip as when locked) and for a released wheel."""
+    from abs_env import core_kernels as K
+
+    n = 1
+    acc = np.zeros((n, K.NA))
+    acc[:, K.A_ONSET], acc[:, K.A_IDEAL], acc[:, K.A_SPEED0] = 0.0, 60.0, 20.0
+    slips = np.array([[0.03, 0.045, 0.2, 0.0]])
+    charge = np.zeros((n, 4))
+    f = np.zeros((n, 4))
+    K.reward_v1(np.zeros(n), charge, acc, np.zeros(n), f, f, np.zeros(n), np.full((n, 4), 1000.0), np.zeros(n),
+                np.zeros(n, dtype=np.int64), np.full(n, 1000, dtype=np.int64),
+                0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.01, 2.6, 0.02, 9.81, 0.3, 0.9, 3.0, 0.1,
+                np.full((n, 1), 0.3), np.full((n, 1), 0.03), np.zeros((n, 4), dtype=np.int64), np.full(n, 20.0),
+                np.zeros(n), np.zeros(n), slips, np.zeros((n, 4)), np.full((n, 4), 3000.0), np.zeros(n))
+    tau = 0.01 * 20.0 / (2.0 * 60.0)
+    np.testing.assert_allclose(charge[0], tau * np.array([0.0, 0.5, 1.0, 1.0]), rtol=1e-9, atol=1e-15)
