@@ -18,7 +18,7 @@ from abs_env import core_kernels as K
 from abs_env.checks import is_real
 from abs_env import interface as I
 from abs_env import observation as O
-from abs_env.estimation import ESTIMATORS, SLIP_PEAK_PRIOR, make_estimator
+from abs_env.estimation import ESTIMATORS, make_estimator
 from abs_env import metrics as M
 from abs_env.scenarios import FULL, BrakeDemand, RandomScenario, Scenario, SteerProfile, get_scenario, max_duration
 from abs_env.sensors import AX, BRAKE, NC, OMEGA, STEER, YAW_RATE, SensorConfig, SensorFaults, Sensors
@@ -408,8 +408,7 @@ class ABSCore:
                   e["r"], self._demand)
         if self.v1:
             K.observe_v1(self._mode, rows, self.obs, self._normalised, t["Fx"], t["Fz"], self.meas, self._fz_static,
-                         self._transfer_per_ax, O.SCALES["Fx"], e["slip_peak"], SLIP_PEAK_PRIOR, t["rule"],
-                         self._rule_peak_slip)
+                         self._transfer_per_ax, O.SCALES["Fx"])
 
     # ------------------------------------------------------------------ metrics
     def _metrics(self, done: np.ndarray) -> dict[str, np.ndarray]:

@@ -194,7 +194,6 @@ def _path_offset(x, y, heading, radius):
 # ---------------------------------------------------------------------- ABS-v1 (abs_env.interface)
 ACT0 = O.OBS_SIZE  # v1 observation: the last action (4), then Fx / Fz (4), after the v0 layout
 MU0 = O.OBS_SIZE + 4
-PEAK0 = O.OBS_SIZE + 8  # then the peak slip (4)
 
 
 @njit(cache=True)
@@ -217,13 +216,11 @@ def brake_fraction(action, normalised, command, demand, passthrough, log_range):
 
 
 @njit(cache=True)
-def observe_v1(mode, rows, obs, action, t_fx, t_fz, meas, fz_static, transfer_per_ax, fx_scale, e_slip_peak,
-               slip_peak_prior, rule, rule_peak_slip):
-    """The v1 features after the v0 layout (already written): the last action (on [-1, 1]), each
-    wheel's friction use Fx / Fz and the slip at its tyre's peak. Estimated and measured modes: Fx
-    of the observation and Fz = static load + longitudinal transfer from the measured ax (at least
-    10 % of static), the estimator's peak slip (``slip_peak_prior`` where it has none, NaN); true
-    mode: the plant's Fx and Fz, and the peak slip of the tyre curve under the wheel."""
+def observe_v1(mode, rows, obs, action, t_fx, t_fz, meas, fz_static, transfer_per_ax, fx_scale):
+    """The v1 features after the v0 layout (already written): the last action (on [-1, 1]) and
+    each wheel's friction use Fx / Fz. Estimated and measured modes: Fx of the observation and
+    Fz = static load + longitudinal transfer from the measured ax (at least 10 % of static); true
+    mode: the plant's Fx and Fz."""
     for n in rows:
         o = obs[n]
         for i in range(4):
@@ -236,11 +233,6 @@ def observe_v1(mode, rows, obs, action, t_fx, t_fz, meas, fz_static, transfer_pe
                 fz = fz_static[i] + sign * transfer_per_ax * meas[n, 0]
             fz = max(fz, 0.1 * fz_static[i])
             o[MU0 + i] = min(max(fx / fz, -O.OBS_LIMIT), O.OBS_LIMIT)
-            if mode == MODE_TRUE:
-                o[PEAK0 + i] = rule_peak_slip[n, rule[n, i]]
-            else:
-                peak = e_slip_peak[n, i]
-                o[PEAK0 + i] = slip_peak_prior if math.isnan(peak) else min(max(peak, 0.0), O.OBS_LIMIT)
 
 
 @njit(cache=True)

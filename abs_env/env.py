@@ -322,11 +322,11 @@ class ABSEnvV1(ABSEnv):
     obs, info = env.reset(seed=0)
     print(info["scenario"]["road"])                   # the drawn scenario
     obs, reward, terminated, truncated, info = env.step(np.full(4, NEUTRAL_ACTION, dtype=np.float32))
-    print(abs_env.decode_obs(obs)["mu_used"])         # v1 adds "action", "mu_used", "slip_peak"
+    print(abs_env.decode_obs(obs)["mu_used"])         # v1 adds "action" and "mu_used"
 
     venv = gym.make_vec("abs_env/ABS-v1", num_envs=8, scenario="random")   # native, batched
     obs, infos = venv.reset(seed=0)
-    print(obs.shape)                                  # (8, 42)
+    print(obs.shape)                                  # (8, 38)
     ```
 
     ## Action Space
@@ -348,14 +348,13 @@ class ABSEnvV1(ABSEnv):
 
     ## Observation Space
 
-    `Box(-10, 10, (42,), float32)`: `ABS-v0`'s 30 entries (indices 0-29, unchanged), then twelve
-    more; `abs_env.decode_obs` decodes both sizes and adds `action`, `mu_used` and `slip_peak` here:
+    `Box(-10, 10, (38,), float32)`: `ABS-v0`'s 30 entries (indices 0-29, unchanged), then eight
+    more; `abs_env.decode_obs` decodes both sizes and adds `action` and `mu_used` here:
 
     | name | unit | `estimated` (default) | `measured` | `true` |
     |---|---|---|---|---|
     | action | - | the last action on [-1, 1] (+1 at reset; valve mode: command / T_max) | the same | the same |
     | mu_used | - | observed Fx over Fz from the static load and the measured ax (at least 10 % of static load) | the same, with the measured Fx | the plant's Fx / Fz |
-    | slip_peak | - | the estimator's slip at the tyre's peak friction (`info["estimate"]["slip_peak"]`; for an estimator without one its dry-road prior, 0.143) | the same | the peak slip of the tyre curve under the wheel |
 
     ## Rewards
 
@@ -426,7 +425,7 @@ class ABSEnvV1(ABSEnv):
 
     | version | changes |
     |---|---|
-    | v1 | action as a fraction of the driver's demand on a log scale (neutral +1); 42 observations (v0's 30, then the last action, Fx / Fz and the estimated peak slip); a dense reward with friction use, heading and an unfinished-stop charge; `spec.max_episode_steps` through `TimeLimit`; `render_fps` = control rate; `info["scenario"]` at reset (docs/env_card.md) |
+    | v1 | action as a fraction of the driver's demand on a log scale (neutral +1); 38 observations (v0's 30, then the last action and Fx / Fz); a dense reward with friction use, heading and an unfinished-stop charge; `spec.max_episode_steps` through `TimeLimit`; `render_fps` = control rate; `info["scenario"]` at reset (docs/env_card.md) |
     | v0 | initial version; unchanged and still registered: the classical controllers and the shipped policy act in it |
     """
 

@@ -11,12 +11,10 @@ import numpy as np
 
 import estimators
 from estimators import slip
-from estimators.peak_friction import PeakFriction, PeakFrictionParams
+from estimators.peak_friction import PeakFriction
 
 #: Keys of the peak-friction and mass estimate (``estimators.peak_friction``): (N, 4) and (N,) arrays.
 PEAK_KEYS = ("mu_peak", "mu_peak_std", "slip_peak")
-SLIP_PEAK_PRIOR = PeakFrictionParams().mu_prior / PeakFrictionParams().peak_secant
-"""The peak-slip estimate's prior (a dry road), which ABS-v1 observes for an estimator without one."""
 MASS_KEYS = ("mass", "mass_std")
 
 ESTIMATORS = {

@@ -19,13 +19,12 @@ constants of the paper car, independent of payload), then clipped to ±OBS_LIMIT
 | 28 | ay | lateral acceleration (sensor) | m/s² | g |
 | 29 | steer | road-wheel steering angle (sensor) | rad | 0.5 rad |
 
-``abs_env/ABS-v1`` appends twelve entries (OBS_SIZE_V1 = 42; docs/env_card.md):
+``abs_env/ABS-v1`` appends eight entries (OBS_SIZE_V1 = 38; docs/env_card.md):
 
 | index | name | quantity | unit | scale |
 |---|---|---|---|---|
 | 30–33 | action | the last action on [-1, 1] (+1, the neutral action, at reset; valve mode: command / T_max) | - | 1 |
 | 34–37 | mu_used | friction use Fx / Fz: the observation's Fx over the load from static load and the measured ax (true mode: the plant's) | - | 1 |
-| 38–41 | slip_peak | the slip at the tyre's peak friction: the estimator's (``info["estimate"]["slip_peak"]``, ``estimators.peak_friction``; its dry-road prior for an estimator without one); true mode: the tyre's under the wheel | - | 1 |
 """
 
 from __future__ import annotations
@@ -59,7 +58,7 @@ SLICES: dict[str, slice | int] = {name: slice(4 * k, 4 * k + 4) for k, name in e
 SLICES.update({name: 4 * len(WHEEL_FIELDS) + k for k, name in enumerate(GLOBAL_FIELDS)})
 SCALE_VECTOR = np.concatenate([np.full(4, SCALES[n]) for n in WHEEL_FIELDS] + [[SCALES[n] for n in GLOBAL_FIELDS]])
 
-V1_FIELDS = ("action", "mu_used", "slip_peak")
+V1_FIELDS = ("action", "mu_used")
 """Per-wheel blocks that ABS-v1 appends after the v0 layout (scale 1)."""
 OBS_SIZE_V1 = OBS_SIZE + 4 * len(V1_FIELDS)
 SLICES_V1: dict[str, slice | int] = {**SLICES, **{name: slice(OBS_SIZE + 4 * k, OBS_SIZE + 4 * k + 4)
@@ -69,7 +68,7 @@ SCALE_VECTOR_V1 = np.concatenate([SCALE_VECTOR, np.ones(4 * len(V1_FIELDS))])
 
 def decode_obs(obs: np.ndarray) -> dict[str, np.ndarray]:
     """Named physical values (SI units) of an observation (OBS_SIZE,) or a batch (N, OBS_SIZE);
-    an ABS-v1 observation (OBS_SIZE_V1 entries) adds ``action``, ``mu_used`` and ``slip_peak``."""
+    an ABS-v1 observation (OBS_SIZE_V1 entries) adds ``action`` and ``mu_used``."""
     obs = np.asarray(obs, dtype=np.float64)
     if obs.ndim == 0:
         raise ValueError(f"obs must have shape ({OBS_SIZE},) or (N, {OBS_SIZE}) (ABS-v0), ({OBS_SIZE_V1},) or "

@@ -18,15 +18,15 @@ an ABS valve does; the same law holds a wheel at its peak slip on every surface,
 that does must differ from dry asphalt (about 0.8) to ice (about 0.04). The policy stays a
 function of the observation: no state outside the environment.
 
-Wheel view (float32, WHEEL_OBS_SIZE = 19 entries, from the ABS-v1 observation of the vehicle,
+Wheel view (float32, WHEEL_OBS_SIZE = 18 entries, from the ABS-v1 observation of the vehicle,
 scales as in ``abs_env.observation``):
 
 | index | entries |
 |---|---|
-| 0–8 | the wheel's own slip, Fx, wheel_speed, wheel_accel, torque, demand, action, mu_used, slip_peak |
-| 9–11 | the same-axle wheel's slip, action and mu_used |
-| 12–17 | vx, vy, r, ax, ay, steer, with vy, r, ay and steer negated for a right-hand wheel |
-| 18 | +1 on the front axle, -1 on the rear |
+| 0–7 | the wheel's own slip, Fx, wheel_speed, wheel_accel, torque, demand, action, mu_used |
+| 8–10 | the same-axle wheel's slip, action and mu_used |
+| 11–16 | vx, vy, r, ax, ay, steer, with vy, r, ay and steer negated for a right-hand wheel |
+| 17 | +1 on the front axle, -1 on the rear |
 
 The negation mirrors the car for the right-hand wheels: a left wheel in a left turn and a right
 wheel in a right turn see the same view. Reward of wheel i: the vehicle's ABS-v1 reward, with
@@ -46,7 +46,7 @@ from abs_env import observation as O
 from abs_env.interface import action_to_fraction, fraction_to_action
 from abs_env.sb3 import ABSVecEnv, check_info_keywords, DEFAULT_INFO_KEYWORDS
 
-OWN_FIELDS = ("slip", "Fx", "wheel_speed", "wheel_accel", "torque", "demand", "action", "mu_used", "slip_peak")
+OWN_FIELDS = ("slip", "Fx", "wheel_speed", "wheel_accel", "torque", "demand", "action", "mu_used")
 PARTNER_FIELDS = ("slip", "action", "mu_used")
 MIRRORED = ("vy", "r", "ay", "steer")
 WHEEL_OBS_SIZE = len(OWN_FIELDS) + len(PARTNER_FIELDS) + len(O.GLOBAL_FIELDS) + 1

@@ -5,7 +5,7 @@
 (one or a batch) and returns actions in [-1, 1]; ``act`` takes the decoded observation
 (``abs_env.decode_obs``) and returns the brake torque command (4,) in N m, like every
 classical controller. The interface (``ABS-v0``: 30 observations and torque actions; ``ABS-v1``:
-42 observations and actions as a fraction of the driver's demand) is read from the model's
+38 observations and actions as a fraction of the driver's demand) is read from the model's
 observation space: ``env_id`` names the environment the policy acts in.
 ``load_pretrained()`` loads the policy shipped in ``agents/pretrained``.
 """
@@ -162,7 +162,7 @@ class RLAgent:
 
     @property
     def interface(self) -> str:
-        """"v1" for a policy trained on ``abs_env/ABS-v1`` (42 observations, or wheel-shared), else "v0"."""
+        """"v1" for a policy trained on ``abs_env/ABS-v1`` (38 observations, or wheel-shared), else "v0"."""
         return "v1" if self.wheel_shared or self.model.observation_space.shape[-1] == O.OBS_SIZE_V1 else "v0"
 
     @property

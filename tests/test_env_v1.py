@@ -276,34 +276,3 @@ def test_the_slip_charge_is_the_relative_slip_error_capped_at_one():
                 np.zeros(n), np.zeros(n), slips, np.zeros((n, 4)), np.full((n, 4), 3000.0), np.zeros(n))
     tau = 0.01 * 20.0 / (2.0 * 60.0)
     np.testing.assert_allclose(charge[0], tau * np.array([0.0, 0.5, 1.0, 1.0]), rtol=1e-9, atol=1e-15)
-
-
-def test_the_observed_peak_slip_is_the_tyres_in_true_mode_and_the_estimators_otherwise():
-    """split_mu: dry asphalt on the left, snow on the right. True mode observes the peak slip of the
-    tyre curve under each wheel; the default estimator's estimate reaches it on snow within 0.01 once
-    a slip controller has braked for half a second; an estimator without one gives its prior."""
-    from abs_env.estimation import SLIP_PEAK_PRIOR
-    from abs_env.interface import torque_to_action
-    from abs_env.metrics import surface_peak
-    from abs_env.road import SURFACE_NAMES, SURFACES
-    from abs_env.tires import get_tire
-    from agents.controllers import make_controller
-
-    seen = {}
-    for mode, estimator in (("true", "srekf"), ("estimated", "srekf"), ("estimated", "ekf")):
-        env = gym.make(V1, scenario="split_mu", obs_mode=mode, estimator=estimator)
-        obs, _ = env.reset(seed=0)
-        controller = make_controller("pi_slip", dt=0.01)
-        controller.reset()
-        for _ in range(50):
-            d = abs_env.decode_obs(obs)
-            obs, *_ = env.step(torque_to_action(controller.act(d), d["demand"]))
-        seen[mode, estimator] = abs_env.decode_obs(obs)["slip_peak"]
-    tire = get_tire("sti")
-    peak = {name: surface_peak(tire, 4000.0, SURFACES[name], SURFACE_NAMES.index(name))[0]
-            for name in ("dry_asphalt", "snow")}
-    true = seen["true", "srekf"]
-    assert true[[0, 2]] == pytest.approx(peak["dry_asphalt"], abs=0.01)  # the peak moves little with the load
-    assert true[[1, 3]] == pytest.approx(peak["snow"], abs=0.005)
-    assert seen["estimated", "srekf"][[1, 3]] == pytest.approx(true[[1, 3]], abs=0.01)
-    assert (seen["estimated", "ekf"] == np.float32(SLIP_PEAK_PRIOR)).all()

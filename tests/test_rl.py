@@ -34,7 +34,7 @@ def smoke_run(tmp_path_factory):
 
 
 def test_training_on_abs_v1_by_default_gives_a_v1_agent(tmp_path):
-    """The default environment of abs-env train is ABS-v1: the agent acts there (42 observations,
+    """The default environment of abs-env train is ABS-v1: the agent acts there (38 observations,
     fractions of the demand), in its own evaluation, in run_episodes and through act()."""
     out = train("ppo", scenario="straight_dry", timesteps=512, num_envs=8, out=tmp_path / "v1", eval_freq=256,
                 eval_seeds=1, eval_scenarios=("straight_wet",), checkpoint_freq=0, progress=False)
