@@ -45,4 +45,4 @@ def test_an_environment_reset_on_a_circle_starts_the_estimate_at_the_gyro_yaw_ra
         obs, info = env.reset(seed=3)
         seen[mode] = float(abs_env.decode_obs(obs)["r"])
     assert seen["estimated"] == pytest.approx(seen["measured"], abs=1e-6)
-    assert seen["estimated"] == pytest.approx(0.2, abs=0.02)  # gyro noise 0.005 and bias 0.002 rad/s (scaled ≤ 2)
+    assert seen["estimated"] == pytest.approx(0.2, abs=0.02)  # gyro noise 0.005 rad/s, bias 0.002 rad/s
