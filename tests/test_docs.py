@@ -14,6 +14,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 CODE_FILES = ("README.md", "docs/environment.md")
+BLOCK_TIMEOUT = 300  # s: the README block trains PPO for a few hundred steps; 120 s ran out on a loaded machine
 BLOCK = re.compile(r"^```python[ \t]*\n(.*?)^```", re.S | re.M)
 LINK = re.compile(r"\]\(([^)\s]+)(?:\s+\"[^\"]*\")?\)")
 
@@ -56,9 +57,9 @@ def test_python_code_block_runs(where, line, code):
     env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
     try:
         proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
-                              timeout=120)
+                              timeout=BLOCK_TIMEOUT)
     except subprocess.TimeoutExpired:
-        pytest.fail(f"{where}:{line}: the python block ran past 120 s:\n" + "\n".join(code.splitlines()[:5]))
+        pytest.fail(f"{where}:{line}: the python block ran past {BLOCK_TIMEOUT} s:\n" + "\n".join(code.splitlines()[:5]))
     if proc.returncode != 0:
         head = "\n".join(code.splitlines()[:5])
         pytest.fail(f"{where}:{line}: the python block failed (exit {proc.returncode}):\n{head}\n...\n"
