@@ -64,7 +64,6 @@ class EstimatorStage:
 
         ``current`` becomes a new dict of new arrays: dicts handed out before stay as they were.
         """
-        r0 = np.broadcast_to(np.asarray(r0, dtype=np.float64), np.shape(vx0))
         self.estimator.reset(vx0=vx0, r0=r0, omega0=omega0, indices=indices)
         c = {k: v.copy() for k, v in self.current.items() if k != "std"}
         c["std"] = {k: v.copy() for k, v in self.current["std"].items()}

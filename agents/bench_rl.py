@@ -71,7 +71,7 @@ def _bench_one(algo: str, steps: int) -> dict:
     venv.close()
     done = (model.num_timesteps - start) // samples
     return {"algo": algo, "num_envs": n, "steps": done, "wall": wall, "fps": done / wall, "env_share": timed.seconds / wall,
-            "wheel_shared": samples == 4}
+            "wheel_shared": bool(hp.get("wheel_shared", False))}
 
 
 def format_rl(rows: list[dict]) -> str:
