@@ -47,6 +47,10 @@ if ENV_ID_V1 not in _gym.registry:
 
 __all__ = ["ENV_ID", "ENV_ID_V1", "__version__", "decode_obs"]
 
+from abs_env.kernel_cache import refresh as _refresh_kernels  # noqa: E402
+
+_refresh_kernels()  # before any kernel runs: a cache of other sources is dropped (abs_env.kernel_cache)
+
 
 def __getattr__(name: str):
     """Load the optional submodules on first use (``abs_env.sb3`` imports stable-baselines3 and torch)."""

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg as sla
-from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 from numba import njit
 
 from . import outputs
@@ -94,10 +93,12 @@ class FilterpyEKF(_FilterpyBaseline):
     """Conventional EKF (Joseph-form update) on ``filterpy.kalman.ExtendedKalmanFilter``."""
 
     def _set_prior(self, X, std, idx):
+        from filterpy import kalman  # imported on first use: with scipy.stats, 0.8 s
+
         if not hasattr(self, "_filters"):
             self._filters = [None] * self.num_vehicles
         for j, v in enumerate(idx):
-            f = ExtendedKalmanFilter(dim_x=N_STATE, dim_z=self.n_meas)
+            f = kalman.ExtendedKalmanFilter(dim_x=N_STATE, dim_z=self.n_meas)
             f.x = X[j].reshape(-1, 1).copy()
             f.P = np.diag(std[j] ** 2)
             self._filters[v] = f
@@ -131,11 +132,13 @@ class FilterpyUKF(_FilterpyBaseline):
     """
 
     def _set_prior(self, X, std, idx):
+        from filterpy import kalman  # imported on first use: with scipy.stats, 0.8 s
+
         if not hasattr(self, "_filters"):
             self._filters = [None] * self.num_vehicles
         for j, v in enumerate(idx):
-            points = MerweScaledSigmaPoints(N_STATE, alpha=1.0, beta=2.0, kappa=0.0, sqrt_method=_robust_sqrt)
-            f = UnscentedKalmanFilter(dim_x=N_STATE, dim_z=self.n_meas, dt=self.dt, hx=None, fx=None, points=points)
+            points = kalman.MerweScaledSigmaPoints(N_STATE, alpha=1.0, beta=2.0, kappa=0.0, sqrt_method=_robust_sqrt)
+            f = kalman.UnscentedKalmanFilter(dim_x=N_STATE, dim_z=self.n_meas, dt=self.dt, hx=None, fx=None, points=points)
             f.x = X[j].copy()
             f.P = np.diag(std[j] ** 2)
             self._filters[v] = f
