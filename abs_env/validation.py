@@ -111,13 +111,93 @@ def symmetry() -> list[Check]:
 
 
 def braking_load_transfer() -> list[Check]:
-    """Steady braking: axle load transfer m a h / L within 3 % (aero at the CG ≤ 0.5 % of the braking force)."""
+    """Steady braking: axle load transfer (m a h + ms g hs θ) / L within 3 % (aero at the CG ≤ 0.5 %
+    of the braking force). The second term, 5 % of the first, is the sprung mass leaning forward by
+    hs θ as it pitches by θ (the measured angle; its closed form is ``body_angles``)."""
     car = Vehicle(P)
     car.reset(speed=20.0)
-    tr = simulate(car, 2.0, brake=np.full(4, 400.0), signals=("ax", "Fz", "slip"))
-    a = -tr["ax"][-1, 0]
+    tr = simulate(car, 2.0, brake=np.full(4, 400.0), signals=("ax", "Fz", "pitch"))
+    a, pitch = -tr["ax"][-1, 0], tr["pitch"][-1, 0]
     transfer = tr["Fz"][-1, 0, :2].sum() - P.static_wheel_loads[:2].sum()
-    return [Check("steady braking: front axle load transfer", transfer, P.mass * a * P.cg_height / P.wheelbase, 0.03, "rel", "N")]
+    expected = (P.mass * a * P.cg_height + P.sprung_mass * GRAVITY * P.sprung_cg_height * pitch) / P.wheelbase
+    return [Check("steady braking: front axle load transfer", transfer, expected, 0.03, "rel", "N")]
+
+
+def _steady_circles(steers: np.ndarray, speed: float = 20.0) -> tuple[Vehicle, dict[str, np.ndarray]]:
+    """Constant-speed circles, one vehicle per steer angle [rad], after 6 s (PI speed control on
+    equal rear drive torques; rolling resistance off): the car and its traces."""
+    n = len(steers)
+    car = Vehicle(P.replace(rolling_resistance=0.0), num_vehicles=n)
+    car.reset(speed=speed)
+    integral = np.zeros(n)
+
+    def drive(t, truth):
+        err = speed - truth["vx"]
+        integral[:] += err * 0.01
+        torque = 3000.0 * (err + integral) + 0.5 * AERO * speed**2 * P.wheel_radius
+        out = np.zeros((n, 4))
+        out[:, 2:] = torque[:, None]
+        return out
+
+    return car, simulate(car, 6.0, steer=steers, drive=drive, signals=("vx", "r", "ay", "roll"))
+
+
+def _corner_rates() -> np.ndarray:
+    """Suspension spring in series with the tire, per corner (fl, fr, rl, rr), N/m."""
+    ks = np.array([P.spring_front] * 2 + [P.spring_rear] * 2)
+    return ks * P.tire_vertical_stiffness / (ks + P.tire_vertical_stiffness)
+
+
+def body_angles() -> list[Check]:
+    """Steady pitch in braking and steady roll on a circle against the closed forms with gravity.
+
+    Pitch (400 N m per wheel from 20 m/s, at 2 s): the body's pitch moment
+    M = hs (ms a - F_aero) + Rw a Σm_u (tire forces reach the body at ground level, the unsprung
+    masses' inertia at the wheel centres) is carried by the corner rates k' (spring in series
+    with tire) about their centre, K = Σ k' (x - x̄)², less the gravity moment of the leaning body:
+    θ = M / (K - ms g hs). Roll (20 m/s, δ = 0.012 rad, ay ≈ 0.2 g): per axle the sprung share of the
+    lateral force F = m ay l_other / L - m_u ay acts hs - hrc above the roll centre; the springs
+    (k/2 + K_arb/(2t)²) e, e = 1 / (1 + (k + K_arb/(2t²))/kt) for the tires in series, and the
+    tires' extra tilt from the geometric load transfer T = (Fy hrc + m_u ay (Rw - hrc)) / 2t give
+    φ = [Σ (hs - hrc) F + Σ 4 t c e T / kt] / [Σ 4 t² c e - Σ (hs - hrc) W], W the axle's sprung load.
+    Both are exact for the small-angle model in a steady state; what they neglect (heave changing
+    hs by millimetres, the decaying pitch oscillation, the drive and steer components of the
+    forces, the front/rear split of the sprung load shifting by the aero pitch moment) is under
+    0.5 % each, so 3 %. The gravity terms themselves are 5 % (pitch) and 8 % (roll) of the angles.
+    """
+    ms, hs, rw = P.sprung_mass, P.sprung_cg_height, P.wheel_radius
+    mu = P.unsprung_masses
+    car = Vehicle(P)
+    car.reset(speed=20.0)
+    tr = simulate(car, 2.0, brake=np.full(4, 400.0), signals=("ax", "vx", "pitch"))
+    a, u = -tr["ax"][-1, 0], tr["vx"][-1, 0]
+    k = _corner_rates()
+    xr = P.corner_x - P.sprung_cg_x
+    x_bar = (k * xr).sum() / k.sum()
+    k_pitch = (k * (xr - x_bar) ** 2).sum()
+    moment = hs * (ms * a - AERO * u * u) + rw * a * mu.sum()
+    pitch = moment / (k_pitch - ms * GRAVITY * hs)
+
+    _, tc = _steady_circles(np.array([0.012]))
+    ay = tc["ay"][-1, 0]
+    lengths = {0: P.lr, 1: P.lf}
+    w_sprung = P.static_wheel_loads - mu * GRAVITY
+    num = den_springs = den_gravity = 0.0
+    for axle, (t, ks, k_arb, hrc) in enumerate(((P.half_track_front, P.spring_front, P.antiroll_front, P.roll_centre_front),
+                                               (P.half_track_rear, P.spring_rear, P.antiroll_rear, P.roll_centre_rear))):
+        m_u = mu[2 * axle:2 * axle + 2].sum()
+        fy = P.mass * ay * lengths[axle] / P.wheelbase
+        transfer = (fy * hrc + m_u * ay * (rw - hrc)) / (2 * t)
+        c = ks / 2 + k_arb / (4 * t * t)
+        e = 1.0 / (1.0 + 2 * c / P.tire_vertical_stiffness)
+        num += (hs - hrc) * (fy - m_u * ay) + 4 * t * c * e * transfer / P.tire_vertical_stiffness
+        den_springs += 4 * t * t * c * e
+        den_gravity += (hs - hrc) * w_sprung[2 * axle:2 * axle + 2].sum()
+    roll = num / (den_springs - den_gravity)
+    return [
+        Check("steady braking: pitch angle (gravity moment included)", tr["pitch"][-1, 0], pitch, 0.03, "rel", "rad"),
+        Check("steady circle: roll angle (gravity moment included)", tc["roll"][-1, 0], roll, 0.03, "rel", "rad"),
+    ]
 
 
 def steady_cornering() -> list[Check]:
@@ -128,23 +208,9 @@ def steady_cornering() -> list[Check]:
     lateral load transfer and the tan/angle difference stay well inside. Rolling resistance is
     off: with load transfer it yaws the car (outer wheels roll harder), a moment the bicycle lacks.
     """
-    params = P.replace(rolling_resistance=0.0)
     steers = np.array([0.004, 0.008, 0.012])
     speed = 20.0
-    n = len(steers)
-    car = Vehicle(params, num_vehicles=n)
-    car.reset(speed=speed)
-    integral = np.zeros(n)
-
-    def drive(t, truth):  # PI speed control on equal rear-wheel drive torques
-        err = speed - truth["vx"]
-        integral[:] += err * 0.01
-        torque = 3000.0 * (err + integral) + 0.5 * AERO * speed**2 * P.wheel_radius
-        out = np.zeros((n, 4))
-        out[:, 2:] = torque[:, None]
-        return out
-
-    tr = simulate(car, 6.0, steer=steers, drive=drive, signals=("vx", "r", "ay"))
+    car, tr = _steady_circles(steers, speed)
     u, r, ay = tr["vx"][-1], tr["r"][-1], tr["ay"][-1]
     fz = P.static_wheel_loads
     _, c_alpha = car.tire.stiffness(fz, SURFACES["dry_asphalt"], 0)
@@ -487,6 +553,7 @@ CHECKS: dict[str, Callable[[], list[Check]]] = {
     "symmetry": symmetry,
     "load_transfer": braking_load_transfer,
     "cornering": steady_cornering,
+    "body_angles": body_angles,
     "locked_stops": _locked_all,
     "oracle": peak_slip_oracle,
     "coast_down": coast_down,

@@ -18,6 +18,8 @@ Modelling choices (README, "Plant"):
   (``_carcass``): the deflection is bounded by friction, the tire is passive, and the carcass
   damping (the low-speed damping, fading out above a threshold speed, but at least
   CARCASS_DAMPING_TIME times the stiffness) bounds the transient's rate;
+- gravity moments of the leaning sprung mass in roll (about the roll centres) and pitch (about
+  the ground);
 - rolling-resistance torque, aerodynamic drag at the CG, stiction-correct brakes.
 """
 
@@ -203,13 +205,16 @@ def rhs(s, ds, wk, brake_cmd, steer_cmd, drive, mu, surf, p, model, tp):
         roll_moment += (hs - hrc) * (fy_axle - m_axle * ay)
 
     # --- sprung mass: heave, roll, pitch about its CG ---
+    # A suspension force acts at its roll centre (roll) and at ground level (pitch: no anti-dive
+    # geometry); rolled by phi, the CG leans (hs - hrc) phi beyond it, pitched by theta hs theta:
+    # the gravity moments ms g (hs - hrc) phi and ms g hs theta, carried by the actual forces.
     f_body = 0.0
     pitch_moment = 0.0
     for i in range(4):
         fs = wk[L.K_FSUS + i]
         f_body += fs
-        roll_moment += p[L.P_CY + i] * fs
-        pitch_moment -= (p[L.P_CX + i] - p[L.P_XS]) * fs
+        roll_moment += (p[L.P_CY + i] + (hs - p[L.P_HRC_F + i // 2]) * s[L.ROLL]) * fs
+        pitch_moment -= (p[L.P_CX + i] - p[L.P_XS] - hs * s[L.PITCH]) * fs
         mu_i = p[L.P_MU + i]
         pitch_moment -= hs * (wk[L.K_FXB + i] - mu_i * ax) + mu_i * ax * rw
     ds[L.Z] = s[L.W]

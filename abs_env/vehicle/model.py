@@ -323,6 +323,12 @@ def mechanical_energy(s: np.ndarray, p: VehicleParams) -> dict[str, np.ndarray]:
     pot += 0.5 * (k * (length - st["free_length"]) ** 2).sum(axis=1)
     for i, k_arb, t in ((0, p.antiroll_front, p.half_track_front), (2, p.antiroll_rear, p.half_track_rear)):
         pot += 0.5 * k_arb * ((length[:, i] - length[:, i + 1]) / (2 * t)) ** 2
+    # the gravity moments' potential (vehicle.dynamics), at the static suspension forces: the
+    # actual forces differ by the load transfer, a term of third order in the angles' size
+    f_static = p.static_wheel_loads - mu * GRAVITY
+    lean = p.sprung_cg_height - np.array([p.roll_centre_front] * 2 + [p.roll_centre_rear] * 2)
+    pot -= 0.5 * (f_static * lean).sum() * s[:, L.ROLL] ** 2
+    pot -= 0.5 * f_static.sum() * p.sprung_cg_height * s[:, L.PITCH] ** 2
     deflection = np.maximum(p.tire_unloaded_radius - s[:, L.ZU : L.ZU + 4], 0.0)
     pot += 0.5 * p.tire_vertical_stiffness * (deflection**2).sum(axis=1)
     sinks = s[:, L.E_DAMPER : L.E_DRIVE].sum(axis=1)
