@@ -8,7 +8,7 @@ import math
 import numpy as np
 from numba import njit
 
-from abs_env.road import RULE_RECT, RULE_Y_LT, rule_under
+from abs_env.road import RULE_GRAVITY, RULE_RECT, RULE_Y_LT, rule_under
 from abs_env.scenarios import FULL, BrakeDemand, Scenario
 from abs_env.tires import TireModel
 from abs_env.vehicle.params import GRAVITY, VehicleParams
@@ -103,7 +103,9 @@ def _ideal_distance(rules, count, peaks, loads, offsets, heading, radius, times,
 
     Each wheel gives the smaller of its demand-limited force (T/R plus rolling resistance, less
     its own inertia's share Iw a/R²) and its peak friction mu_peak,i Fz_i; on a circle the tyres'
-    sum is capped by the friction circle. Semi-implicit: the force at the step's start.
+    sum is capped by the friction circle. On a slope the loads scale with gravity's component into
+    the road and its component along the path joins the drag. Semi-implicit: the
+    force at the step's start.
     """
     s = 0.0
     v = v0
@@ -122,18 +124,21 @@ def _ideal_distance(rules, count, peaks, loads, offsets, heading, radius, times,
         c, sn = math.cos(psi), math.sin(psi)
         spin = v / rw / w_rr
         rolling = math.tanh(spin) if spin < 20.0 else 1.0
+        k = rule_under(rules, count, t, cx, cy)  # the slope under the CG
+        normal = rules[k, RULE_GRAVITY + 2]
         grip_sum = 0.0
         for i in range(4):
             px = cx + offsets[i, 0] * c - offsets[i, 1] * sn
             py = cy + offsets[i, 0] * sn + offsets[i, 1] * c
-            grip[i] = peaks[rule_under(rules, count, t, px, py)] * loads[i]
+            grip[i] = peaks[rule_under(rules, count, t, px, py)] * loads[i] * normal
             grip_sum += grip[i]
-            demand[i] = _demand_at(times, torques, t, i) / rw + fr * loads[i] * rolling
+            demand[i] = _demand_at(times, torques, t, i) / rw + fr * loads[i] * normal * rolling
             limited[i] = False
-        drag = aero * v * v
+        # N: the drag, less the slope's pull along the path
+        resist = aero * v * v - mass * g * (rules[k, RULE_GRAVITY] * c + rules[k, RULE_GRAVITY + 1] * sn)
         for _ in range(5):  # wheels switch to their friction limit one way only: at most 4 passes
             m_eff = mass
-            force = drag
+            force = resist
             for i in range(4):
                 if limited[i]:
                     force += grip[i]
@@ -151,7 +156,7 @@ def _ideal_distance(rules, count, peaks, loads, offsets, heading, radius, times,
         if curved:  # friction circle of the load-weighted mean peak friction
             lateral = v * v / abs(radius)
             long_cap = math.sqrt(max((grip_sum / mass) ** 2 - lateral * lateral, 0.0))
-            a = min(a, long_cap + drag / mass)
+            a = min(a, long_cap + resist / mass)
         step = min(dt, (v - stop_speed) / a) if a > 0.0 else dt
         s += (v - 0.5 * a * step) * step
         v -= a * step
@@ -167,8 +172,11 @@ def ideal_distance(scenario: Scenario, tire: TireModel, params: VehicleParams, d
     (a) its demand T_i(t)/Rw plus its rolling resistance fr Fz_i, the wheel's rotating inertia
     Iw/Rw² added to the mass, and (b) mu_peak,i(x) Fz_i (the tyre model's peak at the static load
     of the surface under the wheel); on a circle of radius R the tyres' sum is at most
-    m sqrt((mu_bar g)² - (v²/R)²); the plant's aerodynamic drag acts as in the plant. Marched in
-    IDEAL_DT steps down to STOP_SPEED (or IDEAL_MAX_TIME).
+    m sqrt((mu_bar g)² - (v²/R)²); the plant's aerodynamic drag acts as in the plant. On a sloped
+    road (the slope under the CG, ``abs_env.road``) the loads are those of gravity's component
+    into the road, g cos(grade) cos(bank), and its component along the path, m g (-sin(grade) cos ψ
+    - cos(grade) sin(bank) sin ψ), pulls the car on. Marched in IDEAL_DT steps down to STOP_SPEED
+    (or IDEAL_MAX_TIME).
 
     delay (s, >= 0): the demand reaches the wheels this much later (0 for the metric). With the
     brake's time constant plus half a control period it bounds what the environment's actuation

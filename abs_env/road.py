@@ -5,17 +5,22 @@ table) or a number, the peak friction coefficient of a custom surface, which the
 the curve shape of the named surface with the nearest peak. A :class:`FrictionMap` says
 which surface lies under each wheel as a function of world position (x, y) and time:
 a base surface plus rules applied in order (a later rule wins where rules overlap).
+
+The road may slope: the base and each rule carry a grade and a bank (rad). The rule under the
+car's CG sets the direction of gravity in the road plane, in which the plant moves; the road's
+elevation itself is not modelled (no vertical profile, no bump at a change of slope).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Sequence, Union
 
 import numpy as np
 from numba import njit
 
-from abs_env.checks import is_real
+from abs_env.checks import is_real, real
 from abs_env.tires.surfaces import SURFACE_NAMES, burckhardt_peak
 
 SURFACES: dict[str, float] = {
@@ -25,9 +30,24 @@ SURFACES: dict[str, float] = {
 
 Surface = Union[str, float]
 
-# rows of FrictionMap.to_array(): kind, a, b, c, d, surface shape index, peak mu
+# rows of FrictionMap.to_array(): kind, a, b, c, d, surface shape index, peak mu, then gravity in
+# the road plane per unit g (along world x, along world y, along the road's normal): slope_gravity
 RULE_BASE, RULE_X_GE, RULE_Y_LT, RULE_T_GE, RULE_RECT = -1, 0, 1, 2, 3
-RULE_WIDTH = 7
+RULE_GRAVITY = 7
+RULE_WIDTH = 10
+MAX_SLOPE = 0.5
+"""rad: the largest |grade| and |bank| (a 55 % grade)."""
+
+
+def slope_gravity(grade: float, bank: float) -> tuple[float, float, float]:
+    """Gravity per unit g in the frame of a road plane that rises by ``grade`` (rad) along world
+    +x and then by ``bank`` (rad) to world +y (the plane rotated first about y, then about its new
+    x axis): (along x, along y, into the road) = (-sin grade, -cos grade sin bank, cos grade cos bank)."""
+    return -math.sin(grade), -math.cos(grade) * math.sin(bank), math.cos(grade) * math.cos(bank)
+
+
+def _slope(what: str, value) -> float:
+    return real(f"{what} (rad)", value, -MAX_SLOPE, MAX_SLOPE)
 
 
 def resolve_surface(surface: Surface, what: str = "surface") -> tuple[int, float]:
@@ -49,15 +69,21 @@ def resolve_surface(surface: Surface, what: str = "surface") -> tuple[int, float
 
 @dataclass(frozen=True)
 class FrictionMap:
-    """Base surface plus ordered rules ``(kind, (a, b, c, d), surface)``.
+    """Base surface plus ordered rules ``(kind, (a, b, c, d), surface)``, or
+    ``(kind, (a, b, c, d), surface, grade, bank)`` for a rule with a slope of its own.
 
     kinds: ``x_ge`` (world x >= a), ``y_lt`` (world y < a), ``t_ge`` (time >= a),
     ``rect`` (a <= x < b and c <= y < d; a < b and c < d, an empty or inverted patch is a ValueError).
-    rules: a sequence of such triples (stored as a tuple); each of a, b, c, d a finite real number.
+    rules: a sequence of such tuples (stored as a tuple); each of a, b, c, d a finite real number.
+    grade, bank (rad, |value| <= MAX_SLOPE): the base's slope, > 0 where the road rises along world
+    +x (uphill for a car heading 0) and to world +y (:func:`slope_gravity`); a rule without a slope
+    of its own has the base's.
     """
 
     base: Surface
-    rules: tuple[tuple[str, tuple[float, float, float, float], Surface], ...] = ()
+    rules: tuple[tuple, ...] = ()
+    grade: float = 0.0
+    bank: float = 0.0
 
     _KINDS = {"x_ge": RULE_X_GE, "y_lt": RULE_Y_LT, "t_ge": RULE_T_GE, "rect": RULE_RECT}
 
@@ -65,11 +91,14 @@ class FrictionMap:
         resolve_surface(self.base, "base surface")
         if isinstance(self.rules, (str, bytes)) or not isinstance(self.rules, (tuple, list)):
             raise ValueError(f"FrictionMap rules must be a sequence of (kind, (a, b, c, d), surface), got {self.rules!r}")
+        object.__setattr__(self, "grade", _slope("FrictionMap grade", self.grade))
+        object.__setattr__(self, "bank", _slope("FrictionMap bank", self.bank))
         rules = []
         for rule in self.rules:
-            if not isinstance(rule, (tuple, list)) or len(rule) != 3:
-                raise ValueError(f"FrictionMap rules: each rule must be (kind, (a, b, c, d), surface), got {rule!r}")
-            kind, args, surface = rule
+            if not isinstance(rule, (tuple, list)) or len(rule) not in (3, 5):
+                raise ValueError(f"FrictionMap rules: each rule must be (kind, (a, b, c, d), surface) or "
+                                 f"(kind, (a, b, c, d), surface, grade, bank), got {rule!r}")
+            kind, args, surface = rule[:3]
             if not isinstance(kind, str) or kind not in self._KINDS:
                 raise ValueError(f"unknown friction-map rule {kind!r}; valid: {', '.join(self._KINDS)}")
             if (not isinstance(args, (tuple, list, np.ndarray)) or len(args) != 4
@@ -79,7 +108,8 @@ class FrictionMap:
                 raise ValueError(f"friction-map rule 'rect' needs x0 < x1 and y0 < y1 (an empty or inverted patch "
                                  f"never matches), got {tuple(args)!r}")
             resolve_surface(surface, f"surface of rule {kind!r}")
-            rules.append((kind, tuple(args), surface))
+            slope = tuple(_slope(f"{name} of rule {kind!r}", v) for name, v in zip(("grade", "bank"), rule[3:]))
+            rules.append((kind, tuple(args), surface, *slope))
         object.__setattr__(self, "rules", tuple(rules))
 
     @classmethod
@@ -106,20 +136,31 @@ class FrictionMap:
         """``base`` with rectangles ``(x0, x1, y0, y1, surface)`` laid over it (m)."""
         return cls(base, tuple(("rect", (x0, x1, y0, y1), s) for x0, x1, y0, y1, s in patches))
 
+    def slopes(self) -> list[tuple[float, float]]:
+        """(grade, bank) of the base and of each rule (a rule without its own: the base's), rad."""
+        return [(self.grade, self.bank)] + [tuple(r[3:]) if len(r) == 5 else (self.grade, self.bank) for r in self.rules]
+
     def to_array(self) -> np.ndarray:
-        """Rows of :data:`RULE_WIDTH` floats read by :func:`surface_under`."""
+        """Rows of :data:`RULE_WIDTH` floats read by :func:`surface_under` and the plant (its gravity columns)."""
         rows = [[RULE_BASE, 0, 0, 0, 0, *resolve_surface(self.base)]]
-        rows += [[self._KINDS[k], *args, *resolve_surface(s)] for k, args, s in self.rules]
-        return np.array(rows, dtype=np.float64)
+        rows += [[self._KINDS[r[0]], *r[1], *resolve_surface(r[2])] for r in self.rules]
+        return np.array([row + list(slope_gravity(*sl)) for row, sl in zip(rows, self.slopes())], dtype=np.float64)
 
     def describe(self) -> str:
         """One line: the base surface, then each rule, e.g. ``dry_asphalt; snow where x >= 20 m``."""
         def name(surface: Surface) -> str:
             return surface if isinstance(surface, str) else f"mu {float(surface):g}"
 
+        def slope(grade_bank: tuple[float, float]) -> str:
+            words = [f"{w} {v:g} rad" for w, v in zip(("grade", "bank"), grade_bank) if v != 0.0]
+            return f" ({', '.join(words)})" if words else ""
+
         where = {"x_ge": "x >= {0:g} m", "y_lt": "y < {0:g} m", "t_ge": "t >= {0:g} s",
                  "rect": "{0:g} <= x < {1:g} m, {2:g} <= y < {3:g} m"}
-        return "; ".join([name(self.base)] + [f"{name(s)} where {where[k].format(*args)}" for k, args, s in self.rules])
+        slopes = self.slopes()
+        return "; ".join([name(self.base) + slope(slopes[0])] + [
+            f"{name(r[2])} where {where[r[0]].format(*r[1])}" + (slope(sl) if sl != slopes[0] else "")
+            for r, sl in zip(self.rules, slopes[1:])])
 
     def surface_at(self, x: float, y: float, t: float = 0.0) -> tuple[int, float]:
         """(shape index, peak mu) under world point (x, y) at time t."""

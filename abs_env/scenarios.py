@@ -8,13 +8,14 @@ a concrete :class:`Scenario`; fixed scenarios return themselves, ``random`` draw
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Callable, Union
 
 import numpy as np
 
 from abs_env.checks import real, real_array
-from abs_env.road import SURFACES, FrictionMap, as_friction_map
+from abs_env.road import MAX_SLOPE, SURFACES, FrictionMap, as_friction_map
 from abs_env.vehicle.params import GRAVITY, VehicleParams
 
 FULL = "full"
@@ -98,12 +99,15 @@ class Scenario:
     brake: a BrakeDemand or a function t -> (4,) N m; steer: a SteerProfile or a function t -> rad.
     turn_radius (m, > 0 left turn): start on a steady circle at `speed` (the steering then
     holds the trimmed angle); passthrough: the driver's demand reaches the brakes unmodulated
-    (the action is ignored: an estimator test).
+    (the action is ignored: an estimator test). grade, bank (rad): the road's slope, > 0 rising
+    along world +x and to world +y (``abs_env.road.FrictionMap``: a 10 % downhill for a car
+    heading 0 is grade = -atan(0.1)); they set the slope of a road given by name or friction, or
+    of a FrictionMap that has none of its own. The steady-circle trim is that of a level road.
 
     Ranges (each a real number, numpy scalars included; bools, strings and NaN are a
     ValueError naming the field): speed in (MIN_SPEED, MAX_SPEED] = (0.1, 70] m/s, duration in
     (0, 600] s, payload in [0, 1000] kg, noise_scale in [0, 10], heading finite, turn_radius None
-    or finite with |turn_radius| >= 10 m. A brake or steer function is called once at t = 0 here
+    or finite with |turn_radius| >= 10 m, |grade| and |bank| <= ``abs_env.road.MAX_SLOPE``. A brake or steer function is called once at t = 0 here
     (and then at every control step): it must return a torque >= 0 or four (shape () or (4,)),
     respectively one finite angle.
     """
@@ -120,6 +124,8 @@ class Scenario:
     payload: float = 0.0
     noise_scale: float = 1.0
     passthrough: bool = False
+    grade: float = 0.0
+    bank: float = 0.0
 
     def __post_init__(self) -> None:
         where = f"Scenario {self.name!r}"
@@ -129,6 +135,8 @@ class Scenario:
             "payload": real(f"{where}: payload (kg)", self.payload, 0.0, 1000.0),
             "noise_scale": real(f"{where}: noise_scale", self.noise_scale, 0.0, 10.0),
             "heading": real(f"{where}: heading (rad)", self.heading),
+            "grade": real(f"{where}: grade (rad)", self.grade, -MAX_SLOPE, MAX_SLOPE),
+            "bank": real(f"{where}: bank (rad)", self.bank, -MAX_SLOPE, MAX_SLOPE),
         }
         if self.turn_radius is not None:
             numbers["turn_radius"] = real(f"{where}: turn_radius (m)", self.turn_radius)
@@ -138,7 +146,10 @@ class Scenario:
             object.__setattr__(self, key, value)
         if not isinstance(self.passthrough, (bool, np.bool_)):
             raise ValueError(f"{where}: passthrough must be a bool, got {self.passthrough!r}")
-        as_friction_map(self.road)
+        road = as_friction_map(self.road)
+        if (self.grade or self.bank) and (road.grade or road.bank or any(len(r) == 5 for r in road.rules)):
+            raise ValueError(f"{where}: grade and bank set both here and in the road's FrictionMap; set the slope "
+                             f"in one place")
         if not isinstance(self.brake, BrakeDemand):
             if not callable(self.brake):
                 raise ValueError(f"{where}: brake must be a BrakeDemand or a function t -> torques, got {self.brake!r}")
@@ -169,7 +180,11 @@ class Scenario:
 
     @property
     def friction_map(self) -> FrictionMap:
-        return as_friction_map(self.road)
+        """The road as a FrictionMap, with the scenario's grade and bank where it sets them."""
+        road = as_friction_map(self.road)
+        if self.grade or self.bank:
+            road = dataclasses.replace(road, grade=self.grade, bank=self.bank)
+        return road
 
     def vehicle_params(self, base: VehicleParams) -> VehicleParams:
         """`base` with the payload added at the CG (yaw and pitch inertia grow with a 0.8 m radius of gyration)."""

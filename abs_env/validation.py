@@ -247,6 +247,45 @@ def locked_wheel_stops(tire: str = "sti") -> list[Check]:
     return checks
 
 
+def slopes() -> list[Check]:
+    """A 10 % grade: locked stops down- and uphill, a car held on a slope and one rolling off it.
+
+    Locked from 100 km/h on dry asphalt (measured from lock, as ``locked_stops``): the stop follows
+    m v dv/dx = -(m g (mu_slide cos γ + sin γ) + c v²) within 3 % (γ < 0 downhill; the loads are those
+    of g cos γ). Held by 1500 N m per wheel on the 10 % grade with a 0.05 rad bank: no creep over 3 s
+    (the stiction holds the pull). Released there: it rolls back at
+    a = (m g sin γ - fr m g cos γ) / (m + Σ Iw/R²) (free-rolling wheels; 1-3 s) within 3 %: the
+    rolling-resistance sign is smoothed over 1 rad/s of wheel speed, 0.4 % of a.
+    """
+    dry = SURFACES["dry_asphalt"]
+    rise = np.arctan([-0.1, 0.1])
+    car = Vehicle(P, num_vehicles=2)
+    car.reset(speed=V100, road=[FrictionMap("dry_asphalt", grade=g) for g in rise])
+    tr = simulate(car, 30.0, brake=P.brake_max, until_stopped=0.1, signals=("vx", "slip", "distance"))
+    mu_slide = car.tire.slide_mu(P.static_wheel_loads[0], dry, 0)
+    checks = []
+    for i, grade in enumerate(rise):
+        locked = np.flatnonzero((tr["slip"][:, i] > 0.99).all(axis=1))
+        k = int(locked[0]) if locked.size else len(tr["vx"]) - 1
+        a = GRAVITY * (mu_slide * np.cos(grade) + np.sin(grade))
+        expected = P.mass / (2 * AERO) * np.log(1 + AERO * tr["vx"][k, i] ** 2 / (P.mass * a))
+        checks.append(Check(f"locked stop on a {np.tan(grade):+.0%} grade: distance after lock",
+                            stopping_distance(tr["distance"][:, i], tr["vx"][:, i], onset=k), expected, 0.03, "rel", "m"))
+    grade = float(rise[1])
+    held = Vehicle(P, num_vehicles=2)
+    held.reset(speed=0.0, road=[FrictionMap("dry_asphalt", grade=grade, bank=0.05), FrictionMap("dry_asphalt", grade=grade)])
+    th = simulate(held, 3.0, brake=np.array([[1500.0] * 4, [0.0] * 4]), signals=("t", "x", "y", "vx"))
+    late = th["t"][:, 1] >= 1.0
+    measured = -np.polyfit(th["t"][late, 1], th["vx"][late, 1], 1)[0]
+    rolling = (P.mass * GRAVITY * (np.sin(grade) - P.rolling_resistance * np.cos(grade))) / (P.mass + P.rotating_mass)
+    checks += [
+        Check("held on a 10 % grade, 0.05 rad bank: creep over 3 s", np.hypot(np.ptp(th["x"][:, 0]), np.ptp(th["y"][:, 0])),
+              1e-3, 0, "max", "m"),
+        Check("released on a 10 % grade: rolling-back deceleration", measured, rolling, 0.03, "rel", "m/s²"),
+    ]
+    return checks
+
+
 def peak_slip_oracle() -> list[Check]:
     """Truth-fed slip control at each wheel's peak slip never beats the peak-friction bound.
 
@@ -561,6 +600,7 @@ CHECKS: dict[str, Callable[[], list[Check]]] = {
     "convergence": step_convergence,
     "standstill": standstill,
     "split_mu": split_mu,
+    "slopes": slopes,
     "lift_off": lift_off,
     "release": release_from_lock,
     "low_speed_stops": low_speed_stops,

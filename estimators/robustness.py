@@ -17,11 +17,14 @@ A driver of the whole stack (it imports ``abs_env`` and ``agents`` when run, nev
 from __future__ import annotations
 
 import argparse
+import math
 
 import numpy as np
 
 STUCK_TIME = 1.0  # s
-#: (row name, scenario, sensor_faults); ``spike_size`` above the sensors' 100 σ cap is set after validation.
+GRADE = math.atan(0.1)  # rad: a 10 % grade
+#: (row name, scenario, sensor_faults); a scenario is a name or (name, {field: value}) of changes to
+#: it; ``spike_size`` above the sensors' 100 σ cap is set after validation.
 CASES = (
     ("straight_dry", "straight_dry", None),
     ("straight_wet", "straight_wet", None),
@@ -31,15 +34,25 @@ CASES = (
     ("wet, 1 % spikes of 1000 σ", "straight_wet", {"spike": 0.01, "spike_size": 1000.0}),
     ("wet, 10 % dropout", "straight_wet", {"dropout": 0.1}),
     ("wet, one step of latency", "straight_wet", {"latency": 1}),
+    ("wet, 10 % downhill", ("straight_wet", {"grade": -GRADE}), None),
+    ("wet, 10 % uphill", ("straight_wet", {"grade": GRADE}), None),
 )
 
 
-def _make_env(scenario: str, faults: dict | None, estimator: str):
-    """The environment, its sensor faults in place (a spike size beyond the sensors' cap included)."""
+def _make_env(scenario, faults: dict | None, estimator: str):
+    """The environment of a scenario name or (name, changes), its sensor faults in place (a spike
+    size beyond the sensors' cap included)."""
+    import dataclasses
+
     import gymnasium as gym
 
     import abs_env
+    from abs_env.scenarios import REGISTRY
     from abs_env.sensors import MAX_SPIKE_SIZE
+
+    if not isinstance(scenario, str):
+        name, changes = scenario
+        scenario = dataclasses.replace(REGISTRY[name], **changes)
 
     faults = dict(faults or {})
     size = faults.get("spike_size", 20.0)
@@ -51,7 +64,7 @@ def _make_env(scenario: str, faults: dict | None, estimator: str):
     return env
 
 
-def run_episode(scenario: str, faults: dict | None, seed: int, estimator: str = "srekf") -> dict:
+def run_episode(scenario, faults: dict | None, seed: int, estimator: str = "srekf") -> dict:
     """One estimator-fed ``pi_slip`` stop: its episode metrics, the rejected samples and the delay [s]
     from ``STUCK_TIME`` to the first step that reports ``omega_fl`` faulty (inf if never, NaN without a fault)."""
     from agents.controllers import make_controller

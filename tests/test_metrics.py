@@ -130,3 +130,39 @@ def test_lane_limits_and_the_instability_rule():
     assert M.lane_limit(half) == M.SPLIT_LANE_LIMIT and M.lane_limit(whole) == M.LANE_HALF_WIDTH
     lock, slip, lateral = np.array([0.0, 0.11, 0.0, 0.0, 0.1]), np.array([0.0, 0.0, 0.16, 0.0, 0.15]), np.array([0.0, 0.0, 0.0, 1.8, 1.75])
     assert M.unstable(lock, slip, lateral, np.full(5, M.LANE_HALF_WIDTH)).tolist() == [False, True, True, True, False]
+
+
+@pytest.mark.parametrize("rise", [-0.1, 0.1])
+def test_on_a_grade_the_ideal_stop_takes_the_slope_pull_and_the_lighter_load(rise):
+    """A 10 % down- and uphill: demand below the friction limit gives v0²/(2a) with
+    a = (4 T/R + m g sin γ) / (m + 4 Iw/R²); full demand without ramp the locked-wheel closed form
+    v0² / (2 g (mu cos γ + sin γ)), the loads being those of g cos γ."""
+    car = CAR.replace(drag_coefficient=0.0, rolling_resistance=0.0)
+    grade = math.atan(rise)
+    r = car.wheel_radius
+    s = Scenario("c", "constant on a grade", 25.0, "dry_asphalt", duration=60.0, grade=grade,
+                 brake=BrakeDemand(level=TORQUE, ramp=0.0))
+    a = (4 * TORQUE / r + car.mass * GRAVITY * math.sin(grade)) / (car.mass + 4 * car.wheel_inertia / r**2)
+    assert M.ideal_distance(s, TIRE, car) == pytest.approx((s.speed**2 - M.STOP_SPEED**2) / (2 * a), rel=1e-9)
+    mu = float(TIRE.peak(3000.0, SURFACES["dry_asphalt"], 0)[1])
+    full = Scenario("f", "full on a grade", 25.0, "dry_asphalt", duration=60.0, grade=grade, brake=BrakeDemand(ramp=0.0))
+    a = GRAVITY * (mu * math.cos(grade) + math.sin(grade))
+    assert M.ideal_distance(full, TIRE, car) == pytest.approx((25.0**2 - M.STOP_SPEED**2) / (2 * a), rel=1e-6)
+
+
+def test_a_patch_with_its_own_grade_sets_the_slope_only_where_it_lies():
+    """A downhill patch from x = 20 m on: the stop matches the level one up to there, then the
+    pull adds; the rule without a slope of its own keeps the base's (level)."""
+    car = CAR.replace(drag_coefficient=0.0, rolling_resistance=0.0)
+    kw = dict(duration=60.0, brake=BrakeDemand(ramp=0.0))
+    level = M.ideal_distance(Scenario("l", "level", 25.0, "dry_asphalt", **kw), TIRE, car)
+    road = FrictionMap("dry_asphalt", (("x_ge", (20.0, 0, 0, 0), "dry_asphalt", -math.atan(0.1), 0.0),))
+    patched = M.ideal_distance(Scenario("p", "downhill from 20 m", 25.0, road, **kw), TIRE, car)
+    same = FrictionMap("dry_asphalt", (("x_ge", (20.0, 0, 0, 0), "dry_asphalt"),))
+    assert M.ideal_distance(Scenario("s", "level rule", 25.0, same, **kw), TIRE, car) == pytest.approx(level, rel=1e-12)
+    mu = float(TIRE.peak(3000.0, SURFACES["dry_asphalt"], 0)[1])
+    v20 = math.sqrt(25.0**2 - 2 * mu * GRAVITY * 20.0)
+    grade = -math.atan(0.1)
+    expected = 20.0 + (v20**2 - M.STOP_SPEED**2) / (2 * GRAVITY * (mu * math.cos(grade) + math.sin(grade)))
+    assert patched == pytest.approx(expected, rel=1e-3)
+    assert patched > level

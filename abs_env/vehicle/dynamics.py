@@ -80,15 +80,19 @@ def _carcass(kp: float, ap: float, slip_x: float, slip_y: float, v_ref: float, d
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
-def rhs(s, ds, wk, brake_cmd, steer_cmd, drive, mu, surf, p, model, tp):
+def rhs(s, ds, wk, brake_cmd, steer_cmd, drive, mu, surf, p, model, tp, grav):
     """Write d(state)/dt into ds and per-corner quantities into wk.
 
     s, ds: (NS,) state and its derivative; wk: (NK,) work row (layout K_*);
     brake_cmd, drive: (4,) N m; steer_cmd: (2,) rad (left, right front);
     mu: (4,) peak friction under each wheel; surf: (4,) surface shape indices;
-    p: parameter array (VehicleParams.to_array); model, tp: tire model id and parameters.
+    p: parameter array (VehicleParams.to_array); model, tp: tire model id and parameters;
+    grav: (3,) gravity per unit g in the road plane, along world x, world y and into the road
+    (``abs_env.road.slope_gravity``; (0, 0, 1) on a level road). The plant moves in that plane:
+    the in-plane part accelerates the whole mass (an accelerometer does not feel it; ``ax``, ``ay``
+    below are the specific forces), the normal part loads the suspension and tires.
     """
-    g = p[L.P_G]
+    g = p[L.P_G] * grav[2]
     u = s[L.U]
     v = s[L.V]
     r = s[L.R]
@@ -181,11 +185,13 @@ def rhs(s, ds, wk, brake_cmd, steer_cmd, drive, mu, surf, p, model, tp):
     ay = sum_fy / m
     cpsi = math.cos(s[L.YAW])
     spsi = math.sin(s[L.YAW])
+    g_x = p[L.P_G] * (grav[0] * cpsi + grav[1] * spsi)  # the slope's pull in the heading frame
+    g_y = p[L.P_G] * (grav[1] * cpsi - grav[0] * spsi)
     ds[L.X] = u * cpsi - v * spsi
     ds[L.Y] = u * spsi + v * cpsi
     ds[L.YAW] = r
-    ds[L.U] = v * r + ax
-    ds[L.V] = -u * r + ay
+    ds[L.U] = v * r + ax + g_x
+    ds[L.V] = -u * r + ay + g_y
     ds[L.R] = yaw_moment / p[L.P_IZ]
 
     # --- unsprung vertical, with geometric (roll-centre) load transfer on the tires ---

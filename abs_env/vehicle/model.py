@@ -108,6 +108,7 @@ class Vehicle:
         self._surf = np.zeros((n, 4), dtype=np.int64)
         self._rule = np.zeros((n, 4), dtype=np.int64)
         self._steer_cmd = np.zeros((n, 2))
+        self._gravity = np.zeros((n, 3))  # per unit g in the road plane under the CG (abs_env.road.slope_gravity)
         self._brake_cmd = np.zeros((n, 4))
         self._steer = np.zeros(n)
         self._drive = np.zeros((n, 4))
@@ -229,7 +230,7 @@ class Vehicle:
         advance_batch(
             self._state, self._time, self._brake_cmd, self._steer, self._drive, self._roads, self._road_counts,
             self._p, self.tire.model_id, self.tire.params, self.physics_dt, int(substeps),
-            self._k, self._work, self._mu, self._surf, self._rule, self._steer_cmd,
+            self._k, self._work, self._mu, self._surf, self._rule, self._steer_cmd, self._gravity,
         )
         self._truth = None
 
@@ -244,7 +245,7 @@ class Vehicle:
         evaluate(
             self._state, self._time, self._brake_cmd, self._steer, self._drive, self._roads, self._road_counts,
             self._p, self.tire.model_id, self.tire.params, self._deriv, self._work, self._mu, self._surf,
-            self._rule, self._steer_cmd,
+            self._rule, self._steer_cmd, self._gravity,
         )
 
     # ------------------------------------------------------------------ outputs
@@ -262,7 +263,7 @@ class Vehicle:
             evaluate_truth(
                 self._state, self._time, self._brake_cmd, self._steer, self._drive, self._roads, self._road_counts,
                 self._p, self.tire.model_id, self.tire.params, self._deriv, self._work, self._mu, self._surf,
-                self._rule, self._steer_cmd, packed,
+                self._rule, self._steer_cmd, self._gravity, packed,
             )
             self._truth = public_truth(packed)
         return self._truth
