@@ -48,7 +48,7 @@ _RANGES = {
     "post_peak_drop": (0.0, 0.9), "saturation_onset": (0.05, 0.99), "filter_tau": (0.0, 1.0),
     "bound_tau": (0.0, 10.0), "spin_accel": (0.01, 100.0), "pitch_frequency": (0.1, 1000.0), "pitch_damping": (0.01, 10.0), "load_std_rel": (0.0, 10.0),
     "sigma_u": (1e-4, 1.0), "sigma_u_rel": (0.0, 1.0), "mu_walk": (0.0, 10.0), "model_std_rel": (0.0, 1.0),
-    "jump_sigma": (0.5, 100.0), "jump_samples": (1.0, 1e4), "min_speed": (0.0, 50.0), "cg_height": (0.0, 3.0),
+    "jump_sigma": (0.5, 100.0), "jump_samples": (1.0, 1e4), "min_speed": (0.0, 50.0), "transfer_height": (0.0, 3.0),
     "rolling_resistance": (0.0, 0.1), "drag_area": (0.0, 10.0), "mass_prior_std": (1.0, 1e5),
     "mass_force_std": (1.0, 1e5), "mass_accel_min": (0.01, 20.0), "mass_window": (0.01, 1e4),
 }
@@ -69,8 +69,11 @@ class PeakFrictionParams:
     sample's utilisation, absolute and per unit of it. ``mu_walk`` [1/√s]: the random walk of the
     peak. ``model_std_rel`` [1]: the shape prior's error in the reported std. ``jump_sigma`` [1],
     ``jump_samples`` [samples]: the friction-jump detector. ``min_speed`` [m/s]: no update below
-    it. ``cg_height`` [m], ``rolling_resistance`` [1], ``drag_area`` [kg/m] (½ ρ Cd A): the car's
-    data beyond the paper's table (the defaults: the environment's sedan). ``mass_prior_std`` [kg],
+    it. ``transfer_height`` [m]: the height of the longitudinal load transfer per unit deceleration,
+    m a h / L: the CG's, 0.55 m on the environment's sedan, and 4.7 % more for the body's forward
+    lean as it pitches (``abs-env validate load_transfer``). ``rolling_resistance`` [1],
+    ``drag_area`` [kg/m] (½ ρ Cd A): the car's data beyond the paper's table (the defaults: the
+    environment's sedan). ``mass_prior_std`` [kg],
     ``mass_force_std`` [N] (one sample of the balance), ``mass_accel_min`` [m/s²],
     ``mass_window`` [s]: the mass estimator.
     """
@@ -93,7 +96,7 @@ class PeakFrictionParams:
     jump_sigma: float = 3.0
     jump_samples: float = 5.0
     min_speed: float = 3.0
-    cg_height: float = 0.55
+    transfer_height: float = 0.576
     rolling_resistance: float = 0.013
     drag_area: float = 0.4
     mass_prior_std: float = 200.0
