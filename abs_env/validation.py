@@ -286,6 +286,29 @@ def slopes() -> list[Check]:
     return checks
 
 
+def combined_force() -> list[Check]:
+    """Every tyre model's force stays within the friction circle, |F| <= mu Fz, over braking slip
+    0-1 and slip angles 0-60° on every surface at the static front load. Each model is bounded by
+    construction (STI: saturation f <= 1 and mu_s <= mu; PAC2002: the friction ellipse of its two
+    peaks; Burckhardt and Dugoff: their curve's peak), so the limit is 1 up to round-off."""
+    from abs_env.tires import get_tire
+    from abs_env.tires.surfaces import SURFACE_NAMES
+
+    kappa, tan_alpha = (a.ravel() for a in np.meshgrid(-np.linspace(0.0, 1.0, 101), np.tan(np.radians(np.linspace(0.0, 60.0, 121)))))
+    fz = P.static_wheel_loads[0]
+    checks = []
+    for name in TIRE_MODELS:
+        tire = get_tire(name)
+        worst = 0.0
+        for row, surface in enumerate(SURFACE_NAMES):
+            mu = SURFACES[surface]
+            n = kappa.size
+            fx, fy = tire.forces(kappa, tan_alpha, np.full(n, fz), np.full(n, mu), np.full(n, row))
+            worst = max(worst, float(np.hypot(fx, fy).max() / (mu * fz)))
+        checks.append(Check(f"{name}: largest combined |F| / (mu Fz)", worst, 1.0 + 1e-12, 0, "max"))
+    return checks
+
+
 def peak_slip_oracle() -> list[Check]:
     """Truth-fed slip control at each wheel's peak slip never beats the peak-friction bound.
 
@@ -601,6 +624,7 @@ CHECKS: dict[str, Callable[[], list[Check]]] = {
     "standstill": standstill,
     "split_mu": split_mu,
     "slopes": slopes,
+    "combined_force": combined_force,
     "lift_off": lift_off,
     "release": release_from_lock,
     "low_speed_stops": low_speed_stops,

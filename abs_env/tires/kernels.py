@@ -137,6 +137,11 @@ def pac2002_force(tp: np.ndarray, s: float, t: float, fz: float, mu: float) -> t
             gy = (1.0 - r_s) * fy + f * c * t
             g = f / (math.hypot(gx, gy) * scale)
             fx, fy = gx * g, gy * g
+        # the friction ellipse of the two peaks, mu Fz and mu_y Fz (the G weights alone allow 1.3 mu Fz)
+        ellipse = math.hypot(fx / (mu * fz), fy / (tp[PAC_DY] * mu / tp[PAC_DX] * fz))
+        if ellipse > 1.0:
+            fx /= ellipse
+            fy /= ellipse
     return fx, fy
 
 

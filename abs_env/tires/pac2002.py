@@ -12,6 +12,7 @@ kappa (clipped to [-1, 1]) and alpha* = tan(alpha) as in MF 5.2.
     G_yk = cos(r_Cy1 atan(B_yk k - r_Ey1 (B_yk k - atan(B_yk k)))),  B_yk = r_By1 cos(atan(r_By2 a))
     F_MF = (Fx0 G_xa, Fy0 G_yk)
     F = |F_MF| unit((1 - r_s) F_MF / |F_MF| + r_s (kappa, alpha*) / |(kappa, alpha*)|)
+    F = F / max(1, |(Fx / (mu Fz), Fy / (mu_y Fz))|)                 (the friction ellipse)
 
 The last line turns the combined force towards the sliding velocity by STI's sliding ratio
 r_s = |v_slide|/|v| = sqrt(kappa^2 + alpha*^2) cos(alpha) (0 rolling straight, 1 locked): a
@@ -24,11 +25,10 @@ so no 0/0 guard is needed; E is capped at 1 (Chrono). The weights are clipped to
 r_Cx1 > 1 the cosine turns negative above alpha ~ 25 deg (at kappa = 0), which would reverse
 the braking force. For Cx, Cy in (0, 2) the sines are >= 0 on slip >= 0.
 
-Provable bound: |Fx0 G_xa| <= mu Fz, |Fy0 G_yk| <= (p_Dy1/p_Dx1) mu Fz, hence
-|F| <= sqrt(1 + (p_Dy1/p_Dx1)^2) mu Fz (1.342 mu Fz for the default set); the turn keeps |F|,
-so a component can exceed its own bound slightly (Fy by < 0.5 % near the lateral peak with a
-little braking slip, for the default set). The friction-circle bound |F| <= mu Fz is not
-implied by the formulas.
+Bound: the G weights alone give only |Fx0 G_xa| <= mu Fz and |Fy0 G_yk| <= (p_Dy1/p_Dx1) mu Fz,
+hence |F| <= sqrt(1 + (p_Dy1/p_Dx1)^2) mu Fz (1.342 mu Fz for the default set; 1.30 reached at
+a large slip and slip angle). The last line scales a combined force back onto the ellipse of the
+two peaks, so |F| <= mu Fz (mu_y <= mu); pure slip, which cannot leave it, is unchanged.
 
 Kernel: ``kernels.pac2002_force``.
 """
