@@ -24,6 +24,15 @@ def test_bad_arguments_are_rejected(capsys):
         main(["bench", "gpu"])
 
 
+def test_tires_plot_writes_the_curves_and_refuses_a_missing_folder(tmp_path, capsys):
+    main(["tires", "--plot", str(tmp_path / "curves.png")])
+    assert "Curves written to" in capsys.readouterr().out
+    assert (tmp_path / "curves.png").stat().st_size > 10000
+    with pytest.raises(SystemExit):
+        main(["tires", "--plot", str(tmp_path / "missing" / "curves.png")])
+    assert "--plot" in capsys.readouterr().err
+
+
 def test_paper_report_writes_its_files(tmp_path, capsys):
     main(["paper", "--seeds", "1", "--out", str(tmp_path)])
     out = capsys.readouterr().out
