@@ -136,6 +136,11 @@ class FrictionMap:
         """``base`` with rectangles ``(x0, x1, y0, y1, surface)`` laid over it (m)."""
         return cls(base, tuple(("rect", (x0, x1, y0, y1), s) for x0, x1, y0, y1, s in patches))
 
+    @property
+    def has_slope(self) -> bool:
+        """Whether the base slopes or any rule has a slope of its own."""
+        return bool(self.grade or self.bank) or any(len(r) == 5 for r in self.rules)
+
     def slopes(self) -> list[tuple[float, float]]:
         """(grade, bank) of the base and of each rule (a rule without its own: the base's), rad."""
         return [(self.grade, self.bank)] + [tuple(r[3:]) if len(r) == 5 else (self.grade, self.bank) for r in self.rules]

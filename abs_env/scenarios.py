@@ -147,7 +147,7 @@ class Scenario:
         if not isinstance(self.passthrough, (bool, np.bool_)):
             raise ValueError(f"{where}: passthrough must be a bool, got {self.passthrough!r}")
         road = as_friction_map(self.road)
-        if (self.grade or self.bank) and (road.grade or road.bank or any(len(r) == 5 for r in road.rules)):
+        if (self.grade or self.bank) and road.has_slope:
             raise ValueError(f"{where}: grade and bank set both here and in the road's FrictionMap; set the slope "
                              f"in one place")
         if not isinstance(self.brake, BrakeDemand):

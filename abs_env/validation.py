@@ -17,7 +17,8 @@ from tqdm import tqdm
 
 from abs_env.metrics import stopping_distance
 from abs_env.road import SURFACES, FrictionMap
-from abs_env.tires import TIRE_MODELS
+from abs_env.tires import TIRE_MODELS, get_tire
+from abs_env.tires.surfaces import SURFACE_NAMES
 from abs_env.vehicle import GRAVITY, Vehicle, VehicleParams, mechanical_energy, simulate
 from abs_env.vehicle import layout as L
 
@@ -58,9 +59,18 @@ class Check:
         return f"| {name} | {self.measured:.6g} | {crit} {self.expected:.6g} {self.unit} | {'pass' if self.passed else 'FAIL'} |"
 
 
-def _distance_with_drag(v0: float, mu: float) -> float:
-    """Stop from v0 under m v dv/dx = -(mu m g + c v²): (m / 2c) ln(1 + c v0² / (mu m g)), m."""
-    return P.mass / (2 * AERO) * np.log(1 + AERO * v0**2 / (mu * P.mass * GRAVITY))
+def _distance_with_drag(v0: float, mu: float, grade: float = 0.0) -> float:
+    """Stop from v0 under m v dv/dx = -(m a + c v²), a = g (mu cos γ + sin γ) on a grade γ (rad):
+    (m / 2c) ln(1 + c v0² / (m a)), m."""
+    a = GRAVITY * (mu * np.cos(grade) + np.sin(grade))
+    return P.mass / (2 * AERO) * np.log(1 + AERO * v0**2 / (P.mass * a))
+
+
+def _lock_index(slip: np.ndarray) -> int:
+    """First sample at which all four wheels of one vehicle's slip trace (T, 4) are locked (the last
+    sample if they never are)."""
+    locked = np.flatnonzero((slip > 0.99).all(axis=1))
+    return int(locked[0]) if locked.size else len(slip) - 1
 
 
 def static_equilibrium() -> list[Check]:
@@ -238,8 +248,7 @@ def locked_wheel_stops(tire: str = "sti") -> list[Check]:
     tr = simulate(car, 90.0, brake=P.brake_max, until_stopped=0.1, signals=("vx", "slip", "distance"))
     checks = []
     for i, name in enumerate(names):
-        locked = np.flatnonzero((tr["slip"][:, i] > 0.99).all(axis=1))
-        k = int(locked[0]) if locked.size else len(tr["vx"]) - 1
+        k = _lock_index(tr["slip"][:, i])
         mu_slide = car.tire.slide_mu(P.static_wheel_loads[0], SURFACES[name], i)
         measured = stopping_distance(tr["distance"][:, i], tr["vx"][:, i], onset=k)
         checks.append(Check(f"locked stop {tire}/{name}: distance after lock",
@@ -265,10 +274,8 @@ def slopes() -> list[Check]:
     mu_slide = car.tire.slide_mu(P.static_wheel_loads[0], dry, 0)
     checks = []
     for i, grade in enumerate(rise):
-        locked = np.flatnonzero((tr["slip"][:, i] > 0.99).all(axis=1))
-        k = int(locked[0]) if locked.size else len(tr["vx"]) - 1
-        a = GRAVITY * (mu_slide * np.cos(grade) + np.sin(grade))
-        expected = P.mass / (2 * AERO) * np.log(1 + AERO * tr["vx"][k, i] ** 2 / (P.mass * a))
+        k = _lock_index(tr["slip"][:, i])
+        expected = _distance_with_drag(tr["vx"][k, i], mu_slide, grade)
         checks.append(Check(f"locked stop on a {np.tan(grade):+.0%} grade: distance after lock",
                             stopping_distance(tr["distance"][:, i], tr["vx"][:, i], onset=k), expected, 0.03, "rel", "m"))
     grade = float(rise[1])
@@ -291,9 +298,6 @@ def combined_force() -> list[Check]:
     0-1 and slip angles 0-60° on every surface at the static front load. Each model is bounded by
     construction (STI: saturation f <= 1 and mu_s <= mu; PAC2002: the friction ellipse of its two
     peaks; Burckhardt and Dugoff: their curve's peak), so the limit is 1 up to round-off."""
-    from abs_env.tires import get_tire
-    from abs_env.tires.surfaces import SURFACE_NAMES
-
     kappa, tan_alpha = (a.ravel() for a in np.meshgrid(-np.linspace(0.0, 1.0, 101), np.tan(np.radians(np.linspace(0.0, 60.0, 121)))))
     fz = P.static_wheel_loads[0]
     checks = []
@@ -302,8 +306,7 @@ def combined_force() -> list[Check]:
         worst = 0.0
         for row, surface in enumerate(SURFACE_NAMES):
             mu = SURFACES[surface]
-            n = kappa.size
-            fx, fy = tire.forces(kappa, tan_alpha, np.full(n, fz), np.full(n, mu), np.full(n, row))
+            fx, fy = tire.forces(kappa, tan_alpha, fz, mu, row)
             worst = max(worst, float(np.hypot(fx, fy).max() / (mu * fz)))
         checks.append(Check(f"{name}: largest combined |F| / (mu Fz)", worst, 1.0 + 1e-12, 0, "max"))
     return checks

@@ -39,21 +39,25 @@ CASES = (
 )
 
 
+def _scenario(name: str, **changes):
+    """The named scenario, or a copy with ``changes`` to its fields (a payload, a grade)."""
+    import dataclasses
+
+    from abs_env.scenarios import REGISTRY
+
+    return dataclasses.replace(REGISTRY[name], **changes) if changes else name
+
+
 def _make_env(scenario, faults: dict | None, estimator: str):
     """The environment of a scenario name or (name, changes), its sensor faults in place (a spike
     size beyond the sensors' cap included)."""
-    import dataclasses
-
     import gymnasium as gym
 
     import abs_env
-    from abs_env.scenarios import REGISTRY
     from abs_env.sensors import MAX_SPIKE_SIZE
 
     if not isinstance(scenario, str):
-        name, changes = scenario
-        scenario = dataclasses.replace(REGISTRY[name], **changes)
-
+        scenario = _scenario(scenario[0], **scenario[1])
     faults = dict(faults or {})
     size = faults.get("spike_size", 20.0)
     if size > MAX_SPIKE_SIZE:
@@ -108,15 +112,12 @@ def peak_episode(scenario: str, payload: float, seed: int, estimator: str = "sre
     surface's, ``info["true"]["mu"]``) ``SETTLE`` s after braking starts or after the wheel's last
     friction change, the worst ``|μ̂ − μ|`` after that (above ``WORST_SPEED``), the target (0.1 where
     ``μ`` > 0.5, else 0.05), the relative mass error at ``SETTLE`` s, and the episode metrics."""
-    import dataclasses
-
     import gymnasium as gym
 
     import abs_env
-    from abs_env.scenarios import REGISTRY
     from agents.controllers import make_controller
 
-    scen = dataclasses.replace(REGISTRY[scenario], payload=payload) if payload else scenario
+    scen = _scenario(scenario, payload=payload) if payload else scenario
     env = gym.make(abs_env.ENV_ID, scenario=scen, estimator=estimator)
     agent = make_controller("pi_slip")
     obs, info = env.reset(seed=seed)

@@ -48,10 +48,9 @@ def plot_curves(fz: float, path: Path) -> None:
     for col, name in enumerate(TIRE_MODELS):
         tire = get_tire(name)
         for row, surface in enumerate(SURFACE_NAMES):
-            mu = np.full_like(slip, SURFACES[surface])
-            fx, _ = tire.forces(-slip, np.zeros_like(slip), np.full_like(slip, fz), mu, np.full(slip.shape, row))
-            _, fy = tire.forces(np.zeros_like(angle), np.tan(angle), np.full_like(angle, fz), mu[: angle.size],
-                                np.full(angle.shape, row))
+            mu = SURFACES[surface]
+            fx, _ = tire.forces(-slip, 0.0, fz, mu, row)
+            _, fy = tire.forces(0.0, np.tan(angle), fz, mu, row)
             for ax, x, f in ((axes[0, col], slip, -fx / fz), (axes[1, col], np.degrees(angle), fy / fz)):
                 ax.plot(x, f, color=colours[row], label=surface)
                 k = int(np.argmax(f))
