@@ -145,11 +145,11 @@ def peak_episode(scenario: str, payload: float, seed: int, estimator: str = "sre
             "vx_rmse": float(info["episode_metrics"]["vx_rmse"])}
 
 
-def peak_table(seeds: int = 3, estimator: str = "srekf") -> list[dict]:
-    """One row per case of :data:`PEAK_CASES`, over seeds ``0 .. seeds - 1``: the worst wheel and seed."""
+def peak_table(seeds: int = 3, estimator: str = "srekf", first: int = 0) -> list[dict]:
+    """One row per case of :data:`PEAK_CASES`, over seeds ``first .. first + seeds - 1``: the worst wheel and seed."""
     rows = []
     for name, scenario, payload in PEAK_CASES:
-        runs = [peak_episode(scenario, payload, s, estimator) for s in range(seeds)]
+        runs = [peak_episode(scenario, payload, s, estimator) for s in range(first, first + seeds)]
         err = np.array([r["mu_err"] for r in runs])
         rows.append({"case": name, "mu_err": float(np.abs(err).max()), "mu_bias": float(err.mean()),
                      "mu_worst": float(np.nanmax([r["mu_worst"] for r in runs])),
@@ -172,11 +172,11 @@ def peak_markdown(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def table(seeds: int = 3, estimator: str = "srekf") -> list[dict]:
-    """One row per case of :data:`CASES`, over seeds ``0 .. seeds - 1``."""
+def table(seeds: int = 3, estimator: str = "srekf", first: int = 0) -> list[dict]:
+    """One row per case of :data:`CASES`, over seeds ``first .. first + seeds - 1``."""
     rows = []
     for name, scenario, faults in CASES:
-        runs = [run_episode(scenario, faults, s, estimator) for s in range(seeds)]
+        runs = [run_episode(scenario, faults, s, estimator) for s in range(first, first + seeds)]
         get = lambda k: np.array([r.get(k, np.nan) for r in runs], dtype=float)  # noqa: E731
         rows.append({"case": name, "vx_rmse": get("vx_rmse").mean(), "Fx_rmse": get("Fx_rmse").mean(),
                      "lock_time": get("lock_time").max(), "stopped": int(get("stopped").sum()), "runs": seeds,
@@ -201,17 +201,20 @@ def markdown(rows: list[dict]) -> str:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m estimators.robustness", description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3, help="seeds per case (default 3)")
+    parser.add_argument("--first-seed", type=int, default=0, help="the first seed (default 0)")
     parser.add_argument("--estimator", default="srekf", help="estimator of the environment (default srekf)")
     parser.add_argument("--only", choices=("faults", "peak"), help="print one of the two tables (default both)")
     args = parser.parse_args(argv)
     if args.seeds < 1:
         parser.error(f"--seeds must be a positive integer, got {args.seeds}")
+    if args.first_seed < 0:
+        parser.error(f"--first-seed must be an integer >= 0, got {args.first_seed}")
     if args.only != "peak":
-        print(markdown(table(args.seeds, args.estimator)))
+        print(markdown(table(args.seeds, args.estimator, args.first_seed)))
     if args.only != "faults":
         if args.only is None:
             print()
-        print(peak_markdown(peak_table(args.seeds, args.estimator)))
+        print(peak_markdown(peak_table(args.seeds, args.estimator, args.first_seed)))
 
 
 if __name__ == "__main__":
