@@ -149,3 +149,12 @@ def test_guard_parameters_are_checked():
     with pytest.raises(ValueError, match="fault_samples"):
         E.EstimatorParams(fault_samples=float("nan"))
     assert len(guard.CHANNELS) == 12
+
+
+@pytest.mark.parametrize("argv, word", [(["--first-seed", "-1"], "--first-seed"), (["--seeds", "0"], "--seeds")])
+def test_the_robustness_command_refuses_bad_seeds_by_name(argv, word, capsys):
+    from estimators import robustness
+
+    with pytest.raises(SystemExit):
+        robustness.main(argv)
+    assert word in capsys.readouterr().err
